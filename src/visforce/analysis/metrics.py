@@ -1,0 +1,154 @@
+"""Figures of merit and the Lyapunov function of eq. (40) (analysis: it may read the truth).
+
+All errors use the simulator's true image position and true contact force (SPEC section 1):
+image figures over the last half of the run, force figures over t >= 1 s, lambda_min over
+t >= 0.1 s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visforce.estimators.kinematics import PlanarImageKinematics
+
+if TYPE_CHECKING:
+    from visforce.experiment import Setup
+    from visforce.runlog import RunLog
+
+Array = NDArray[np.float64]
+
+FORCE_WINDOW_START = 1.0  # s
+LAMBDA_WINDOW_START = 0.1  # s
+
+
+def _rms(a: Array) -> float:
+    return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
+
+
+def _max(a: Array) -> float:
+    return float(np.max(a)) if a.size else float("nan")
+
+
+def lyapunov(log: RunLog, setup: Setup) -> tuple[Array, Array]:
+    """V of eq. (40) and the right-hand side of eq. (46) at every logged sample.
+
+    ``V = 1/2 s^T M s + alpha dx^T K dx + 1/2 sum_j dtheta_j^T L_j^{-1} dtheta_j + 1/2 beta dF^2``
+    and ``RHS = -s^T (B + J_m^T B_t J_m) s - dx_dot^T K dx_dot - alpha^2 dx^T K dx
+    - (Y_ki dtheta_ki)^T K (Y_ki dtheta_ki) - beta gamma dF^2``, with the true x, xdot and the
+    true parameters (dtheta = true - estimate). NaN when a true vector does not exist.
+
+    Returns
+    -------
+    V : (N,)
+    rhs : (N,) 1/s units of V
+    """
+    g = setup.controller.gains
+    tr = setup.truth
+    plant = setup.plant
+    arm = plant.arm
+    kin = PlanarImageKinematics(arm.n)
+    N = len(log.t)
+    if N == 0:
+        return np.zeros(0), np.zeros(0)
+    parts = [
+        (tr.theta_d, log["theta_d_hat"], g.L_d),
+        (tr.theta_f, log["theta_f_hat"], g.L_f),
+        (tr.theta_ki, log["theta_ki_hat"], g.L_ki),
+        (tr.theta_md, log["theta_md_hat"], g.L_md),
+    ]
+    if any(not np.all(np.isfinite(p[0])) for p in parts):
+        nan = np.full(N, np.nan)
+        return nan, nan.copy()
+    K = g.K
+    dx = log["x"] - log["x_d"]
+    dxd = log["xdot"] - log["xdot_d"]
+    V = g.alpha * np.einsum("ki,ij,kj->k", dx, K, dx) + 0.5 * g.beta * log["dF"] ** 2
+    for true, hat, L in parts:
+        d = true[None, :] - hat
+        V += 0.5 * np.einsum("ki,ij,kj->k", d, np.linalg.inv(L), d)
+    rhs = (
+        -np.einsum("ki,ij,kj->k", dxd, K, dxd)
+        - g.alpha**2 * np.einsum("ki,ij,kj->k", dx, K, dx)
+        - g.beta * g.gamma * log["dF"] ** 2
+    )
+    dth_ki = tr.theta_ki[None, :] - log["theta_ki_hat"]
+    for k in range(N):
+        q, qd, s = log["q"][k], log["qd"][k], log["s"][k]
+        V[k] += 0.5 * s @ arm.mass_matrix(q) @ s
+        y = kin.Y_ki(q, qd) @ dth_ki[k]
+        rhs[k] -= s @ plant.friction_matrix(q) @ s + y @ K @ y
+    return V, rhs
+
+
+def lyapunov_check(t: Array, V: Array, rhs: Array) -> dict[str, float]:
+    """Compare the numerical rate of V with eq. (46).
+
+    ``Vdot_k = (V_{k+1} - V_k) / dt`` is compared with the trapezoidal mean of RHS over the step.
+
+    Returns
+    -------
+    dict with ``ratio`` (= integral |Vdot - RHS| / integral |RHS|), ``increases`` (steps where V
+    grew by more than round-off: 1e-12 relative to V), ``steps``.
+    """
+    if len(t) < 2 or not np.all(np.isfinite(V)):
+        return {"ratio": float("nan"), "increases": -1, "steps": 0}
+    dt = np.diff(t)
+    vdot = np.diff(V) / dt
+    r = 0.5 * (rhs[1:] + rhs[:-1])
+    ratio = float(np.sum(np.abs(vdot - r) * dt) / np.sum(np.abs(r) * dt))
+    tol = 1e-12 * np.abs(V[:-1]) + 1e-300
+    increases = int(np.sum(np.diff(V) > tol))
+    return {"ratio": ratio, "increases": increases, "steps": int(len(dt))}
+
+
+def summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
+    """The run's figures (all from the truth), as plain JSON-ready values.
+
+    Keys: status, message, t_end (s), duration (s), image_error_rms_px and image_error_max_px
+    (last half of the scheduled duration), image_error_final_px, force_error_rms_N and
+    force_error_max_N (t >= 1 s), lambda_min_N and lambda_max_N (t >= 0.1 s),
+    constraint_violation_max_m, torque_max_Nm, R_angle_max_deg, lyapunov_ratio,
+    lyapunov_increases, noise_seed.
+    """
+    t = log.t
+    duration = setup.duration
+    out: dict[str, Any] = {
+        "scenario": setup.scenario.name,
+        "status": log.status,
+        "message": log.message,
+        "t_end": float(t[-1]) if len(t) else 0.0,
+        "duration": duration,
+        "samples": int(len(t)),
+    }
+    e_img = np.hypot(*(log["x"] - log["x_d"]).T) if len(t) else np.zeros(0)
+    half = t >= 0.5 * duration
+    out["image_error_rms_px"] = _rms(e_img[half])
+    out["image_error_max_px"] = _max(e_img[half])
+    out["image_error_final_px"] = float(e_img[-1]) if len(t) else float("nan")
+    e_f = log["lam"] - log["lam_d"]
+    fw = t >= FORCE_WINDOW_START
+    out["force_error_rms_N"] = _rms(e_f[fw])
+    out["force_error_max_N"] = _max(np.abs(e_f[fw]))
+    lw = t >= LAMBDA_WINDOW_START
+    out["lambda_min_N"] = float(np.min(log["lam"][lw])) if lw.any() else float("nan")
+    out["lambda_max_N"] = float(np.max(log["lam"][lw])) if lw.any() else float("nan")
+    out["constraint_violation_max_m"] = (
+        float(np.max(np.abs(log["psi_dist"]))) if len(t) else float("nan")
+    )
+    out["torque_max_Nm"] = float(np.max(np.abs(log["tau"]))) if len(t) else float("nan")
+    out["R_angle_max_deg"] = (
+        float(np.degrees(np.max(np.abs(log["R_angle"])))) if len(t) else float("nan")
+    )
+    if "V" in log:
+        chk = lyapunov_check(t, log["V"], log["V_rhs"])
+        out["lyapunov_ratio"] = chk["ratio"]
+        out["lyapunov_increases"] = chk["increases"]
+    out["noise_seed"] = int(setup.scenario.get("sim.seed"))
+    out["noise_enabled"] = bool(setup.scenario.get("noise.enabled"))
+    return {
+        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()
+    }

@@ -1,0 +1,116 @@
+"""What the controller believes about kinematics: structural regressors of a planar arm.
+
+For an n-link planar arm the tool Jacobian is linear in the link lengths,
+``J_m(q; l) = sum_j l_j G_j(q)``, where column k of ``G_j`` is the link direction
+``t_j = (-sin phi_j, cos phi_j)`` for ``k <= j`` and zero otherwise (``phi_j = q_1 + ... + q_j``).
+Every regressor of the paper follows from that (SPEC section 3):
+
+- ``Y_ki(q, qd) theta_ki = J(q) qd`` (15) for a camera with constant gain ``f/(z-f) diag(beta)``:
+  ``theta_ki = f/(z-f) (beta_1 l_1..beta_1 l_n, beta_2 l_1..beta_2 l_n)`` (length 2n);
+- ``Y_f(q) theta_f = J_m^T(q) d_hat`` (17), ``theta_f = l`` (length n);
+- ``Y_md(q) theta_md = J_m^T(q) (d - d_hat)`` (18), ``theta_md = (l e_x, l e_y)`` with
+  ``e = d - d_hat`` (length 2n).
+
+For n = 2 these are exactly the matrices of the paper's Sec. IV (with unit d_hat).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def _suffix_sum(a: Array) -> Array:
+    """b[k] = sum_{j >= k} a[j] along the last axis."""
+    return np.cumsum(a[..., ::-1], axis=-1)[..., ::-1]
+
+
+class PlanarImageKinematics:
+    """Structural kinematic regressors for an n-link planar arm seen by an untilted camera.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        idx = np.arange(self.n)
+        self._upper = (idx[:, None] <= idx[None, :]).astype(float)  # [k, j] = k <= j
+
+    # ------------------------------------------------------------ task-space (robot) kinematics
+    def forward_kinematics(self, q: ArrayLike, lengths: ArrayLike) -> Array:
+        """r = h(q; l) : (2,) m for link lengths l : (n,) m."""
+        phi = np.cumsum(q)
+        return np.array([lengths @ np.cos(phi), lengths @ np.sin(phi)])
+
+    def task_jacobian(self, q: ArrayLike, lengths: ArrayLike) -> Array:
+        """J_m(q; l) : (2, n) m/rad."""
+        phi = np.cumsum(q)
+        return np.vstack([_suffix_sum(-lengths * np.sin(phi)), _suffix_sum(lengths * np.cos(phi))])
+
+    def task_jacobian_dot(self, q: ArrayLike, qd: ArrayLike, lengths: ArrayLike) -> Array:
+        """dJ_m/dt along qd with fixed l : (2, n) m/(rad s)."""
+        phi = np.cumsum(q)
+        w = np.cumsum(qd)
+        return np.vstack(
+            [_suffix_sum(-lengths * np.cos(phi) * w), _suffix_sum(-lengths * np.sin(phi) * w)]
+        )
+
+    def Y_f(self, q: ArrayLike, d_hat: ArrayLike) -> Array:
+        """Y_f(q) : (n, n) with ``Y_f theta_f = J_m^T(q; theta_f) d_hat`` (17)."""
+        phi = np.cumsum(q)
+        proj = -np.sin(phi) * d_hat[0] + np.cos(phi) * d_hat[1]
+        return self._upper * proj[None, :]
+
+    def Y_md(self, q: ArrayLike) -> Array:
+        """Y_md(q) : (n, 2n) with ``Y_md theta_md = J_m^T(q) (d - d_hat)`` (18)."""
+        phi = np.cumsum(q)
+        return np.hstack([self._upper * -np.sin(phi)[None, :], self._upper * np.cos(phi)[None, :]])
+
+    # ------------------------------------------------------------ image kinematics
+    def Y_ki(self, q: ArrayLike, qd: ArrayLike) -> Array:
+        """Y_ki(q, qd) : (2, 2n) with ``Y_ki theta_ki = J(q) qd`` (15)."""
+        phi = np.cumsum(q)
+        w = np.cumsum(qd)
+        n = self.n
+        Y = np.zeros((2, 2 * n))
+        Y[0, :n] = -np.sin(phi) * w
+        Y[1, n:] = np.cos(phi) * w
+        return Y
+
+    def image_jacobian(self, q: ArrayLike, theta_ki: ArrayLike) -> Array:
+        """J_hat(q; theta_ki) : (2, n) px/rad, linear in theta_ki (16)."""
+        phi = np.cumsum(q)
+        n = self.n
+        return np.vstack(
+            [_suffix_sum(-theta_ki[:n] * np.sin(phi)), _suffix_sum(theta_ki[n:] * np.cos(phi))]
+        )
+
+    def image_jacobian_dot(self, q: ArrayLike, qd: ArrayLike, theta_ki: ArrayLike) -> Array:
+        """dJ_hat/dt along qd with fixed theta_ki : (2, n) px/(rad s)."""
+        phi = np.cumsum(q)
+        w = np.cumsum(qd)
+        n = self.n
+        return np.vstack(
+            [
+                _suffix_sum(-theta_ki[:n] * np.cos(phi) * w),
+                _suffix_sum(-theta_ki[n:] * np.sin(phi) * w),
+            ]
+        )
+
+    @staticmethod
+    def theta_ki_from(scale: ArrayLike, lengths: ArrayLike) -> Array:
+        """theta_ki : (2n,) px from the camera gain ``f/(z-f) beta`` (2,) px/m and lengths (n,)."""
+        scale = np.asarray(scale, float)
+        lengths = np.asarray(lengths, float)
+        return np.concatenate([scale[0] * lengths, scale[1] * lengths])
+
+    @staticmethod
+    def theta_md_from(lengths: ArrayLike, e: ArrayLike) -> Array:
+        """theta_md : (2n,) m from lengths (n,) and the normal error ``e = d - d_hat`` (2,)."""
+        lengths = np.asarray(lengths, float)
+        return np.concatenate([lengths * e[0], lengths * e[1]])

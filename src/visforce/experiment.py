@@ -1,0 +1,248 @@
+"""From a validated scenario to a run: build the truth and the belief, simulate, analyse.
+
+This is the harness. It is the only place that holds both worlds: it builds the plant, camera and
+sensors from the scenario's true sections, and the controller from ``estimates`` and ``gains``
+only. Where a belief is set to the truth on request (``estimates.dynamics = "true"``), the harness
+computes it here and hands it to the controller explicitly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visforce.analysis.metrics import lyapunov, summarize
+from visforce.camera import Camera
+from visforce.control.cheah2010 import (
+    Cheah2010Controller,
+    ControllerOptions,
+    Gains,
+    InitialEstimates,
+    as_gain_matrix,
+)
+from visforce.estimators.dynamics import N_THETA_D
+from visforce.estimators.kinematics import PlanarImageKinematics
+from visforce.plant import ConstrainedPlant
+from visforce.robot import PlanarArm
+from visforce.runlog import RunLog
+from visforce.scenario import Scenario
+from visforce.sensors import Sensors
+from visforce.simulate import ProgressCallback, simulate
+from visforce.surface import PlaneSurface, Surface
+from visforce.trajectory import ForceProfile, LinearImagePath, TaskReference
+
+Array = NDArray[np.float64]
+
+
+# --------------------------------------------------------------------------- truth
+def true_surface(v: Mapping[str, Any]) -> Surface:
+    """The true constraint surface of a scenario."""
+    s = v["surface"]
+    if s["kind"] == "plane":
+        return PlaneSurface(gamma_s=s["gamma_s"], c=s["c"])
+    raise ValueError(f"unknown surface kind {s['kind']!r}")
+
+
+def true_camera(v: Mapping[str, Any]) -> Camera:
+    """The true camera of a scenario."""
+    c = v["camera"]
+    return Camera(
+        focal_length=c["focal_length"],
+        depth=c["depth"],
+        pixel_scale=tuple(c["pixel_scale"]),
+        principal_point=tuple(c["principal_point"]),
+        axis_point=tuple(c["axis_point"]),
+        tilt_deg=c["tilt_deg"],
+    )
+
+
+def true_arm(v: Mapping[str, Any]) -> PlanarArm:
+    """The true arm of a scenario."""
+    r = v["robot"]
+    return PlanarArm(
+        link_lengths=np.array(r["link_lengths"]),
+        link_masses=np.array(r["link_masses"]),
+        com_fractions=np.array(r["com_fractions"]),
+        joint_friction=r["joint_friction"],
+        gravity=r["gravity"],
+    )
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The true parameter vectors, for analysis only (NaN where no constant vector exists)."""
+
+    theta_d: Array
+    theta_f: Array
+    theta_md: Array
+    theta_ki: Array
+
+
+@dataclass
+class Setup:
+    """Everything one run needs, built from a scenario."""
+
+    scenario: Scenario
+    plant: ConstrainedPlant
+    camera: Camera
+    sensors: Sensors
+    controller: Cheah2010Controller
+    reference: TaskReference
+    q0: Array
+    qd0: Array
+    duration: float
+    dt: float
+    substeps: int
+    truth: Truth
+
+
+def estimated_surface(v: Mapping[str, Any]) -> Surface:
+    """The controller's fixed surface estimate (it gives d_hat)."""
+    if v["surface"]["kind"] == "plane":
+        return PlaneSurface(gamma_s=v["estimates"]["gamma_s"], c=v["surface"]["c"])
+    raise ValueError(f"unknown surface kind {v['surface']['kind']!r}")
+
+
+def build(scenario: Scenario) -> Setup:
+    """Build plant, sensors, controller and reference from a validated scenario."""
+    v = scenario.values
+    arm = true_arm(v)
+    n = arm.n
+    plant = ConstrainedPlant(
+        arm,
+        true_surface(v),
+        contact_friction=v["contact"]["friction"],
+        baumgarte=v["contact"]["baumgarte"],
+    )
+    cam = true_camera(v)
+    dt = 1.0 / v["sim"]["control_rate"]
+    noise = v["noise"]
+    rng = np.random.default_rng(v["sim"]["seed"])
+    sensors = Sensors(
+        arm,
+        cam,
+        dt,
+        image_sigma=noise["image_sigma"] if noise["enabled"] else 0.0,
+        force_sigma=noise["force_sigma"] if noise["enabled"] else 0.0,
+        rng=rng,
+        image_velocity=v["sensors"]["image_velocity"],
+        image_velocity_cutoff=v["sensors"]["image_velocity_cutoff"],
+    )
+    task = v["task"]
+    reference = TaskReference(
+        LinearImagePath(tuple(task["image_start"]), tuple(task["image_velocity"])),
+        ForceProfile(task["force_mean"], task["force_amplitude"], task["force_frequency"]),
+    )
+    r0 = cam.back_project(task["image_start"])
+    q0 = arm.inverse_kinematics(r0, elbow_up=v["robot"]["elbow"] == "up")
+    truth = true_parameters(v, arm, cam)
+    # ---- belief: estimates and gains only
+    est = v["estimates"]
+    l_hat = np.array(est["link_lengths"])
+    scale_hat = est["focal_length"] / (est["depth"] - est["focal_length"])
+    scale_hat = scale_hat * np.array(est["pixel_scale"])
+    theta_d0 = truth.theta_d.copy() if est["dynamics"] == "true" else np.zeros(N_THETA_D)
+    estimates = InitialEstimates(
+        theta_ki=PlanarImageKinematics.theta_ki_from(scale_hat, l_hat),
+        theta_f=l_hat.copy(),
+        theta_md=np.zeros(2 * n),
+        theta_d=theta_d0,
+        link_lengths=l_hat,
+        surface=estimated_surface(v),
+    )
+    g = v["gains"]
+    gains = Gains(
+        alpha=g["alpha"],
+        beta=g["beta"],
+        gamma=g["gamma"],
+        K=as_gain_matrix(g["K"], 2),
+        L_ki=as_gain_matrix(g["L_ki"], 2 * n),
+        L_d=as_gain_matrix(g["L_d"], N_THETA_D),
+        L_f=as_gain_matrix(g["L_f"], n),
+        L_md=as_gain_matrix(g["L_md"], 2 * n),
+    )
+    c = v["controller"]
+    options = ControllerOptions(rotation=c["rotation"], qr_ddot=c["qr_ddot"], adapt=c["adapt"])
+    controller = Cheah2010Controller(gains, estimates, dt, options)
+    return Setup(
+        scenario=scenario,
+        plant=plant,
+        camera=cam,
+        sensors=sensors,
+        controller=controller,
+        reference=reference,
+        q0=q0,
+        qd0=np.zeros(n),
+        duration=v["sim"]["duration"],
+        dt=dt,
+        substeps=v["sim"]["substeps"],
+        truth=truth,
+    )
+
+
+def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
+    """The true theta vectors the estimates are compared with (analysis only).
+
+    ``theta_md`` is constant only for a plane (constant normal); ``theta_ki`` only for an
+    untilted camera (constant gain). Otherwise those entries are NaN.
+    """
+    n = arm.n
+    theta_d = arm.dynamic_parameters(v["contact"]["friction"])
+    theta_f = arm.link_lengths.copy()
+    surf = true_surface(v)
+    if isinstance(surf, PlaneSurface):
+        e = surf.normal(np.zeros(2)) - estimated_surface(v).normal(np.zeros(2))
+        theta_md = PlanarImageKinematics.theta_md_from(arm.link_lengths, e)
+    else:
+        theta_md = np.full(2 * n, np.nan)
+    if cam.tilt_deg == 0.0:
+        theta_ki = PlanarImageKinematics.theta_ki_from(cam.scale(), arm.link_lengths)
+    else:
+        theta_ki = np.full(2 * n, np.nan)
+    return Truth(theta_d, theta_f, theta_md, theta_ki)
+
+
+def run(scenario: Scenario, progress: ProgressCallback | None = None) -> tuple[RunLog, dict]:
+    """Simulate a scenario and analyse it.
+
+    Returns
+    -------
+    log : RunLog
+        The simulator's log plus ``theta_*_true`` (the truth, for analysis), ``V`` (eq. 40) and
+        ``V_rhs`` (the right-hand side of eq. 46).
+    summary : dict
+        The figures of :func:`visforce.analysis.metrics.summarize`.
+    """
+    setup = build(scenario)
+    log = simulate(
+        setup.plant,
+        setup.sensors,
+        setup.controller,
+        setup.reference,
+        setup.q0,
+        setup.qd0,
+        setup.duration,
+        setup.dt,
+        setup.substeps,
+        progress=progress,
+    )
+    tr = setup.truth
+    log.data["theta_d_true"] = tr.theta_d
+    log.data["theta_f_true"] = tr.theta_f
+    log.data["theta_md_true"] = tr.theta_md
+    log.data["theta_ki_true"] = tr.theta_ki
+    V, rhs = lyapunov(log, setup)
+    log.data["V"] = V
+    log.data["V_rhs"] = rhs
+    summary = summarize(log, setup)
+    return log, summary
+
+
+def angle_deg(rad: float) -> float:
+    """Radians to degrees."""
+    return math.degrees(rad)

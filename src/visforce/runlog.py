@@ -1,0 +1,98 @@
+"""RunLog: the named arrays of one run (one row per control sample) and its metadata."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write text (UTF-8) atomically."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+@dataclass
+class RunLog:
+    """The record of one simulated run.
+
+    Attributes
+    ----------
+    data : dict of str -> ndarray
+        Per-sample arrays (first axis: samples) and per-run constant arrays (e.g. theta_d_true).
+    status : str
+        ``"completed"`` or the reason the run stopped.
+    message : str
+        A human-readable explanation when the run stopped early.
+    meta : dict
+        Anything else worth keeping (settings, versions).
+    """
+
+    data: dict[str, Array]
+    status: str = "completed"
+    message: str = ""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> Array:
+        return self.data[key]
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.data
+
+    def keys(self) -> list[str]:
+        """The names of the stored arrays."""
+        return list(self.data)
+
+    @property
+    def t(self) -> Array:
+        """Sample times : (N,) s."""
+        return self.data["t"]
+
+    @property
+    def completed(self) -> bool:
+        """True when the run reached its full duration."""
+        return self.status == "completed"
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the arrays and the metadata to an ``.npz`` file atomically."""
+        import io
+
+        buf = io.BytesIO()
+        meta = {"status": self.status, "message": self.message, **self.meta}
+        np.savez_compressed(buf, __meta__=np.array(json.dumps(meta)), **self.data)
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> RunLog:
+        """Read a log written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files if k != "__meta__"}
+            meta = json.loads(str(z["__meta__"])) if "__meta__" in z.files else {}
+        status = meta.pop("status", "completed")
+        message = meta.pop("message", "")
+        return cls(data, status, message, meta)

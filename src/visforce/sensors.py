@@ -1,0 +1,112 @@
+"""Sensors: encoders, the camera's image feature, its measured velocity, and the force sensor.
+
+At sample k (SPEC section 1) the encoders read ``q_k, qd_k`` (noise-free), the camera reports the
+image of ``h(q_k)`` plus Gaussian noise, and the force sensor reports ``lambda_k`` (computed by the
+plant from ``(q_k, qd_k, tau_{k-1})``) plus Gaussian noise, with the same sign convention as the
+plant (positive: the surface pushes). The measured image velocity is one of
+
+- ``"filtered"``: the backward difference of the measured image, through a first-order low-pass
+  of cut-off ``fc`` (Hz), discretised exactly for a held input:
+  ``y_k = y_{k-1} + a (u_k - y_{k-1})``,
+  ``a = 1 - exp(-2 pi fc dt)``;
+- ``"difference"``: the plain backward difference ``(x_k - x_{k-1}) / dt``;
+- ``"true"``: the true image velocity ``J_I(r) J_m(q) qd`` (noise-free; an idealisation).
+
+The first sample's difference is 0 (the run starts at rest). All noise comes from one seeded
+``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visforce.camera import Camera
+from visforce.control.base import Measurement
+from visforce.robot import PlanarArm
+
+Array = NDArray[np.float64]
+
+VELOCITY_SOURCES = ("filtered", "difference", "true")
+
+
+@dataclass
+class Sensors:
+    """The sensor suite of the simulated cell (it sees the truth; the controller sees its output).
+
+    Parameters
+    ----------
+    arm : PlanarArm
+        The true arm (to image its tool).
+    camera : Camera
+        The true camera.
+    dt : float, s
+        Sample period.
+    image_sigma : float, px
+        Standard deviation of the image noise per coordinate (0: none).
+    force_sigma : float, N
+        Standard deviation of the force noise (0: none).
+    rng : numpy.random.Generator
+    image_velocity : {"filtered", "difference", "true"}
+    image_velocity_cutoff : float, Hz
+    """
+
+    arm: PlanarArm
+    camera: Camera
+    dt: float
+    image_sigma: float = 0.0
+    force_sigma: float = 0.0
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    image_velocity: str = "filtered"
+    image_velocity_cutoff: float = 20.0
+
+    def __post_init__(self) -> None:
+        if self.image_velocity not in VELOCITY_SOURCES:
+            raise ValueError(f"image_velocity must be one of {VELOCITY_SOURCES}")
+        self._a = 1.0 - math.exp(-2.0 * math.pi * self.image_velocity_cutoff * self.dt)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the velocity filter's history."""
+        self._prev_x: Array | None = None
+        self._vel = np.zeros(2)
+
+    def true_image(self, q: Array, qd: Array) -> tuple[Array, Array]:
+        """The true image position (2,) px and velocity (2,) px/s of the tool."""
+        r = self.arm.forward_kinematics(q)
+        x = self.camera.project(r)
+        xdot = self.camera.jacobian(r) @ (self.arm.jacobian(q) @ qd)
+        return x, xdot
+
+    def measure(
+        self, t: float, q: Array, qd: Array, lam: float, x_true: Array, xdot_true: Array
+    ) -> Measurement:
+        """One sample: the measurement the controller receives.
+
+        Parameters
+        ----------
+        t : float, s
+        q, qd : (n,) rad, rad/s, the true joint state
+        lam : float, N, the true contact force at this sample
+        x_true, xdot_true : (2,) px, px/s, the true image position and velocity
+        """
+        if self.image_sigma > 0.0:
+            x = x_true + self.image_sigma * self.rng.standard_normal(2)
+        else:
+            x = x_true.copy()
+        lam_m = lam + self.force_sigma * self.rng.standard_normal() if self.force_sigma else lam
+        mode = self.image_velocity
+        if mode == "true":
+            xdot = xdot_true.copy()
+        else:
+            diff = np.zeros(2) if self._prev_x is None else (x - self._prev_x) / self.dt
+            if mode == "difference":
+                xdot = diff
+            else:
+                self._vel = self._vel + self._a * (diff - self._vel)
+                xdot = self._vel.copy()
+        self._prev_x = x
+        return Measurement(t, q.copy(), qd.copy(), x, xdot, float(lam_m))
