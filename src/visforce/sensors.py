@@ -5,14 +5,19 @@ image of ``h(q_k)`` plus Gaussian noise, and the force sensor reports ``lambda_k
 plant from ``(q_k, qd_k, tau_{k-1})``) plus Gaussian noise, with the same sign convention as the
 plant (positive: the surface pushes). The measured image velocity is one of
 
-- ``"filtered"``: the backward difference of the measured image, through a first-order low-pass
-  of cut-off ``fc`` (Hz), discretised exactly for a held input:
-  ``y_k = y_{k-1} + a (u_k - y_{k-1})``,
-  ``a = 1 - exp(-2 pi fc dt)``;
-- ``"difference"``: the plain backward difference ``(x_k - x_{k-1}) / dt``;
+- ``"filtered"``: the desired velocity plus the backward difference of the measured image *error*
+  ``x_meas - x_d``, through a first-order low-pass of cut-off ``fc`` (Hz), discretised by backward
+  Euler: ``z_k = z_{k-1} + a (u_k - z_{k-1})``, ``a = dt / (dt + tau)``, ``tau = 1 / (2 pi fc)``;
+  ``xdot_meas = xd_d + z``. The desired path is known exactly, so only the error is filtered
+  (filtering the image itself would add the filter's lag of the moving reference); this is the
+  convention of the independent reference implementation, and it equals filtering the image when
+  xd_d is constant, except for the start-up transient;
+- ``"difference"``: ``xd_d`` plus the plain backward difference of the error
+  ``((x_k - x_d,k) - (x_{k-1} - x_d,k-1)) / dt``;
 - ``"true"``: the true image velocity ``J_I(r) J_m(q) qd`` (noise-free; an idealisation).
 
-The first sample's difference is 0 (the run starts at rest). All noise comes from one seeded
+The first sample has no difference: its error rate is taken as 0 (``xdot_meas(0) = xd_d(0)``).
+All noise comes from one seeded
 ``numpy.random.Generator``.
 """
 
@@ -66,12 +71,13 @@ class Sensors:
     def __post_init__(self) -> None:
         if self.image_velocity not in VELOCITY_SOURCES:
             raise ValueError(f"image_velocity must be one of {VELOCITY_SOURCES}")
-        self._a = 1.0 - math.exp(-2.0 * math.pi * self.image_velocity_cutoff * self.dt)
+        tau = 1.0 / (2.0 * math.pi * self.image_velocity_cutoff)
+        self._a = self.dt / (self.dt + tau)
         self.reset()
 
     def reset(self) -> None:
         """Forget the velocity filter's history."""
-        self._prev_x: Array | None = None
+        self._prev_err: Array | None = None
         self._vel = np.zeros(2)
 
     def true_image(self, q: Array, qd: Array) -> tuple[Array, Array]:
@@ -82,7 +88,15 @@ class Sensors:
         return x, xdot
 
     def measure(
-        self, t: float, q: Array, qd: Array, lam: float, x_true: Array, xdot_true: Array
+        self,
+        t: float,
+        q: Array,
+        qd: Array,
+        lam: float,
+        x_true: Array,
+        xdot_true: Array,
+        x_d: Array,
+        xd_d: Array,
     ) -> Measurement:
         """One sample: the measurement the controller receives.
 
@@ -92,6 +106,7 @@ class Sensors:
         q, qd : (n,) rad, rad/s, the true joint state
         lam : float, N, the true contact force at this sample
         x_true, xdot_true : (2,) px, px/s, the true image position and velocity
+        x_d, xd_d : (2,) px, px/s, the desired image position and velocity at this sample
         """
         if self.image_sigma > 0.0:
             x = x_true + self.image_sigma * self.rng.standard_normal(2)
@@ -102,11 +117,12 @@ class Sensors:
         if mode == "true":
             xdot = xdot_true.copy()
         else:
-            diff = np.zeros(2) if self._prev_x is None else (x - self._prev_x) / self.dt
+            err = x - x_d
+            diff = np.zeros(2) if self._prev_err is None else (err - self._prev_err) / self.dt
             if mode == "difference":
-                xdot = diff
+                xdot = xd_d + diff
             else:
                 self._vel = self._vel + self._a * (diff - self._vel)
-                xdot = self._vel.copy()
-        self._prev_x = x
+                xdot = xd_d + self._vel
+            self._prev_err = err
         return Measurement(t, q.copy(), qd.copy(), x, xdot, float(lam_m))
