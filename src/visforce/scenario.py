@@ -250,6 +250,8 @@ def _check_field(key: str, f: Field, v: Any, values: Mapping[str, Any]) -> Any:
             raise bad()
         return v
     if k == "str":
+        if isinstance(v, bool) and str(v).lower() in f.choices:
+            v = str(v).lower()  # --set estimates.dynamics=true reads as a TOML boolean
         if not isinstance(v, str) or v not in f.choices:
             raise bad()
         return v
