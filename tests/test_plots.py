@@ -50,7 +50,7 @@ def make_log(n: int = N, *, md_truth_nan: bool = False, v_nan: bool = False) -> 
         "x_d": x_d,
         "x_meas": x + rng.normal(0, 0.5, x.shape),
         "xdot": xdot,
-        "xd_d": xd_d,
+        "xdot_d": xd_d,
         "xdot_meas": xdot + rng.normal(0, 5.0, xdot.shape),
         "lam": lam,
         "lam_d": lam_d,

@@ -50,10 +50,10 @@ _T_LABEL = "t [s]"
 
 # (log key, true-value key, subscript, name) for each parameter group of ``fig_estimates``.
 _ESTIMATE_GROUPS: tuple[tuple[str, str, str, str], ...] = (
-    ("theta_d_hat", "theta_d_true", "d", "kinematic/depth"),
-    ("theta_f_hat", "theta_f_true", "f", "constraint"),
-    ("theta_md_hat", "theta_md_true", "md", "dynamic"),
-    ("theta_ki_hat", "theta_ki_true", "ki", "force-integral"),
+    ("theta_d_hat", "theta_d_true", "d", "dynamics, Y_d"),
+    ("theta_f_hat", "theta_f_true", "f", "link lengths in J_m, Y_f"),
+    ("theta_md_hat", "theta_md_true", "md", "normal error, Y_md"),
+    ("theta_ki_hat", "theta_ki_true", "ki", "image kinematics, Y_ki"),
 )
 
 
@@ -196,7 +196,7 @@ def fig_image_errors(log: Mapping[str, Any], title: str | None = None) -> Figure
     log : Mapping[str, numpy.ndarray]
         Simulation log. Uses ``t`` (s), the true image position ``x`` and its desired value
         ``x_d`` (px, shape ``(N, 2)``), and the true image velocity ``xdot`` and desired
-        velocity ``xd_d`` (px/s, shape ``(N, 2)``).
+        velocity ``xdot_d`` (px/s, shape ``(N, 2)``).
     title : str, optional
         Figure title.
 
@@ -204,12 +204,12 @@ def fig_image_errors(log: Mapping[str, Any], title: str | None = None) -> Figure
     -------
     matplotlib.figure.Figure
         Two stacked axes: top, position error ``x - x_d`` (px) of both image coordinates
-        against time (s); bottom, velocity error ``xdot - xd_d`` (px/s).
+        against time (s); bottom, velocity error ``xdot - xdot_d`` (px/s).
     """
     fig = _new_figure(title, 2, 1, sharex=True)
     top, bottom = _axes(fig)
     _plot_xy_error(top, log, "x", "x_d", "position", "px", r"$x - x_d$")
-    _plot_xy_error(bottom, log, "xdot", "xd_d", "velocity", "px/s", r"$\dot{x} - \dot{x}_d$")
+    _plot_xy_error(bottom, log, "xdot", "xdot_d", "velocity", "px/s", r"$\dot{x} - \dot{x}_d$")
     bottom.set_xlabel(_T_LABEL)
     return fig
 
@@ -300,7 +300,7 @@ def fig_estimates(log: Mapping[str, Any], title: str | None = None) -> Figure:
     ----------
     log : Mapping[str, numpy.ndarray]
         Simulation log. Uses ``t`` (s) and, for each parameter group ``g`` in ``d``
-        (kinematic/depth), ``f`` (constraint), ``md`` (dynamic) and ``ki`` (force integral),
+        (dynamics), ``f`` (link lengths in J_m), ``md`` (normal error) and ``ki`` (image kinematics),
         the estimate history ``theta_g_hat`` (shape ``(N, m)``) and the true vector
         ``theta_g_true`` (shape ``(m,)``). Parameters are in the units of their regressors
         (mixed; shown as "[param units]"). A true component that is NaN (or a missing true
