@@ -67,7 +67,7 @@ def test_kernel_accel_equals_kkt_solve(surface_name: str, gravity: float) -> Non
         a1, a2, lk = kernel.accel(q[0], q[1], qd[0], qd[1], tau[0], tau[1])
         worst = max(worst, rel_err([a1, a2, lk], [*qdd, lam]))
     # two solutions of the same 3x3 linear system (LU against Schur complement) whose condition
-    # number stays below ~1e4 here: 1e-10 relative is rounding
+    # number stays below ~1e2 here: 1e-10 relative is rounding
     assert worst < 1e-10
 
 
@@ -264,7 +264,7 @@ def test_energy_conserved_on_sine_with_gravity() -> None:
     qd0 = tangent_velocity(plant, q0, 0.5)
     E, T_kin, dist, qs = simulate_energy(plant, q0, qd0)
     # U's zero is arbitrary, so measure drift against the energy actually exchanged, max T
-    # (~8 J: the arm falls along the curve and swings back); we see ~2e-9
+    # (~50 J: the arm falls along the curve and swings back); we see ~2e-9
     assert T_kin.max() > 1.0
     assert np.abs(E - E[0]).max() / T_kin.max() < 1e-6
     assert np.abs(dist).max() < 1e-8

@@ -300,7 +300,8 @@ def fig_estimates(log: Mapping[str, Any], title: str | None = None) -> Figure:
     ----------
     log : Mapping[str, numpy.ndarray]
         Simulation log. Uses ``t`` (s) and, for each parameter group ``g`` in ``d``
-        (dynamics), ``f`` (link lengths in J_m), ``md`` (normal error) and ``ki`` (image kinematics),
+        (dynamics), ``f`` (link lengths in J_m), ``md`` (normal error) and ``ki``
+        (image kinematics),
         the estimate history ``theta_g_hat`` (shape ``(N, m)``) and the true vector
         ``theta_g_true`` (shape ``(m,)``). Parameters are in the units of their regressors
         (mixed; shown as "[param units]"). A true component that is NaN (or a missing true
