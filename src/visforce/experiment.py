@@ -26,15 +26,20 @@ from visforce.control.cheah2010 import (
     as_gain_matrix,
 )
 from visforce.estimators.dynamics import N_THETA_D
-from visforce.estimators.kinematics import PlanarImageKinematics
+from visforce.estimators.kinematics import (
+    PlanarImageKinematics,
+    StructuralImageJacobian,
+    StructuralNormalError,
+)
+from visforce.estimators.rbf import RBFImageJacobian, RBFNetwork, RBFNormalError
 from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.runlog import RunLog
 from visforce.scenario import Scenario
 from visforce.sensors import Sensors
 from visforce.simulate import ProgressCallback, simulate
-from visforce.surface import PlaneSurface, Surface
-from visforce.trajectory import ForceProfile, LinearImagePath, TaskReference
+from visforce.surface import PlaneSurface, SineSurface, Surface
+from visforce.trajectory import ForceProfile, LinearImagePath, SurfaceImagePath, TaskReference
 
 Array = NDArray[np.float64]
 
@@ -45,6 +50,8 @@ def true_surface(v: Mapping[str, Any]) -> Surface:
     s = v["surface"]
     if s["kind"] == "plane":
         return PlaneSurface(gamma_s=s["gamma_s"], c=s["c"])
+    if s["kind"] == "sine":
+        return SineSurface(a=s["a"], b=s["b"])
     raise ValueError(f"unknown surface kind {s['kind']!r}")
 
 
@@ -103,8 +110,11 @@ class Setup:
 
 def estimated_surface(v: Mapping[str, Any]) -> Surface:
     """The controller's fixed surface estimate (it gives d_hat)."""
+    est = v["estimates"]
     if v["surface"]["kind"] == "plane":
-        return PlaneSurface(gamma_s=v["estimates"]["gamma_s"], c=v["surface"]["c"])
+        return PlaneSurface(gamma_s=est["gamma_s"], c=v["surface"]["c"])
+    if v["surface"]["kind"] == "sine":
+        return SineSurface(a=est["a"], b=est["b"])
     raise ValueError(f"unknown surface kind {v['surface']['kind']!r}")
 
 
@@ -132,13 +142,14 @@ def build(scenario: Scenario) -> Setup:
         rng=rng,
         image_velocity=v["sensors"]["image_velocity"],
         image_velocity_cutoff=v["sensors"]["image_velocity_cutoff"],
+        image_error_cutoff=v["sensors"]["image_error_cutoff"],
     )
     task = v["task"]
+    r0 = cam.back_project(task["image_start"])
     reference = TaskReference(
-        LinearImagePath(tuple(task["image_start"]), tuple(task["image_velocity"])),
+        image_path(v, cam, r0),
         ForceProfile(task["force_mean"], task["force_amplitude"], task["force_frequency"]),
     )
-    r0 = cam.back_project(task["image_start"])
     q0 = arm.inverse_kinematics(r0, elbow_up=v["robot"]["elbow"] == "up")
     truth = true_parameters(v, arm, cam)
     # ---- belief: estimates and gains only
@@ -147,13 +158,23 @@ def build(scenario: Scenario) -> Setup:
     scale_hat = est["focal_length"] / (est["depth"] - est["focal_length"])
     scale_hat = scale_hat * np.array(est["pixel_scale"])
     theta_d0 = truth.theta_d.copy() if est["dynamics"] == "true" else np.zeros(N_THETA_D)
+    theta_ki0 = PlanarImageKinematics.theta_ki_from(scale_hat, l_hat)
+    net = rbf_network(v)
+    image_model = StructuralImageJacobian(n)
+    if est["image_model"] == "rbf":
+        image_model = RBFImageJacobian(net, n)
+        theta_ki0 = fit_rbf_image_jacobian(image_model, v, theta_ki0)
+    normal_model = RBFNormalError(net, n) if est["normal_model"] == "rbf" else None
+    normal_model = normal_model or StructuralNormalError(n)
     estimates = InitialEstimates(
-        theta_ki=PlanarImageKinematics.theta_ki_from(scale_hat, l_hat),
+        theta_ki=theta_ki0,
         theta_f=l_hat.copy(),
-        theta_md=np.zeros(2 * n),
+        theta_md=np.zeros(normal_model.n_params),
         theta_d=theta_d0,
         link_lengths=l_hat,
         surface=estimated_surface(v),
+        image_model=image_model,
+        normal_model=normal_model,
     )
     g = v["gains"]
     gains = Gains(
@@ -161,13 +182,18 @@ def build(scenario: Scenario) -> Setup:
         beta=g["beta"],
         gamma=g["gamma"],
         K=as_gain_matrix(g["K"], 2),
-        L_ki=as_gain_matrix(g["L_ki"], 2 * n),
+        L_ki=as_gain_matrix(g["L_ki"], image_model.n_params),
         L_d=as_gain_matrix(g["L_d"], N_THETA_D),
         L_f=as_gain_matrix(g["L_f"], n),
-        L_md=as_gain_matrix(g["L_md"], 2 * n),
+        L_md=as_gain_matrix(g["L_md"], normal_model.n_params),
     )
     c = v["controller"]
-    options = ControllerOptions(rotation=c["rotation"], qr_ddot=c["qr_ddot"], adapt=c["adapt"])
+    options = ControllerOptions(
+        rotation=c["rotation"],
+        qr_ddot=c["qr_ddot"],
+        adapt=c["adapt"],
+        rotation_safeguard_deg=c["rotation_safeguard_deg"],
+    )
     controller = Cheah2010Controller(gains, estimates, dt, options)
     return Setup(
         scenario=scenario,
@@ -182,6 +208,49 @@ def build(scenario: Scenario) -> Setup:
         dt=dt,
         substeps=v["sim"]["substeps"],
         truth=truth,
+    )
+
+
+def rbf_network(v: Mapping[str, Any]) -> RBFNetwork:
+    """The Gaussian RBF layout of the scenario's ``rbf`` section."""
+    r = v["rbf"]
+    lows = [r["q1_range"][0], r["q2_range"][0]]
+    highs = [r["q1_range"][1], r["q2_range"][1]]
+    return RBFNetwork.grid(lows, highs, [int(c) for c in r["counts"]], r["width"])
+
+
+def fit_rbf_image_jacobian(
+    model: RBFImageJacobian, v: Mapping[str, Any], theta_ki0: Array, points: int = 21
+) -> Array:
+    """Initial RBF weights: a least-squares fit to the initial structural estimate of J_hat over
+    a ``points x points`` grid of the RBF box (the controller's belief only)."""
+    r = v["rbf"]
+    g1 = np.linspace(*r["q1_range"], points)
+    g2 = np.linspace(*r["q2_range"], points)
+    Q = np.array([(a, b) for a in g1 for b in g2])
+    structural = StructuralImageJacobian(2)
+    J = np.array([structural.jacobian(q, theta_ki0) for q in Q])
+    return model.fit(Q, J)
+
+
+def image_path(v: Mapping[str, Any], cam: Camera, r0: Array):
+    """The desired image path: a straight line, or the image of the true curve."""
+    task = v["task"]
+    if task["image_path"] == "line":
+        return LinearImagePath(tuple(task["image_start"]), tuple(task["image_velocity"]))
+    surf = true_surface(v)
+    if not isinstance(surf, SineSurface):
+        raise ValueError("an image path along the surface needs a sine surface")
+    rate = task["image_velocity"][0]
+    gain = float(np.min(np.abs(cam.scale()))) * math.cos(math.radians(cam.tilt_deg))
+    span = 1.5 * abs(rate) * v["sim"]["duration"] / gain + 0.01
+    return SurfaceImagePath(
+        cam,
+        lambda x: math.sin(surf.a * x + surf.b),
+        (r0[0] - span, r0[0] + span),
+        task["image_start"][0],
+        rate,
+        samples=max(4001, int(2 * span / 2e-5)),
     )
 
 
@@ -204,6 +273,12 @@ def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
         theta_ki = PlanarImageKinematics.theta_ki_from(cam.scale(), arm.link_lengths)
     else:
         theta_ki = np.full(2 * n, np.nan)
+    est = v["estimates"]
+    units = int(np.prod([int(c) for c in v["rbf"]["counts"]]))
+    if est["image_model"] == "rbf":  # a network has no true weight vector
+        theta_ki = np.full(2 * n * units, np.nan)
+    if est["normal_model"] == "rbf":
+        theta_md = np.full(n * units, np.nan)
     return Truth(theta_d, theta_f, theta_md, theta_ki)
 
 
@@ -236,6 +311,8 @@ def run(scenario: Scenario, progress: ProgressCallback | None = None) -> tuple[R
     log.data["theta_f_true"] = tr.theta_f
     log.data["theta_md_true"] = tr.theta_md
     log.data["theta_ki_true"] = tr.theta_ki
+    for name in ("ki", "md"):  # RBF weight vectors are long: their norms read at a glance
+        log.data[f"theta_{name}_norm"] = np.linalg.norm(log.data[f"theta_{name}_hat"], axis=1)
     V, rhs = lyapunov(log, setup)
     log.data["V"] = V
     log.data["V_rhs"] = rhs

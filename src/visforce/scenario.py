@@ -101,6 +101,18 @@ def _n_joints(v: Mapping[str, Any]) -> int:
     return len(v["robot"]["link_lengths"])
 
 
+def _n_params(v: Mapping[str, Any], model_key: str, rbf_outputs: int) -> int:
+    """Parameter count of a structural (2n) or RBF (outputs x n x units) model."""
+    n = _n_joints(v)
+    if v.get("estimates", {}).get(model_key) == "rbf":
+        try:
+            units = int(np.prod([int(c) for c in v["rbf"]["counts"]]))
+        except (KeyError, TypeError, ValueError):
+            return -1
+        return rbf_outputs * n * units
+    return 2 * n
+
+
 def _pos(kind: str = "float", unit: str = "", doc: str = "", **kw: Any) -> Field:
     return Field(kind, unit, doc, low=0.0, strict_low=True, **kw)
 
@@ -128,9 +140,11 @@ SCHEMA: dict[str, Field] = {
     "robot.elbow": Field("str", doc="start configuration", choices=("up", "down")),
     "contact.friction": _nonneg(unit="N s/m", doc="tangential contact friction B_t"),
     "contact.baumgarte": _nonneg(unit="1/s", doc="Baumgarte rate w"),
-    "surface.kind": Field("str", doc="surface type", choices=("plane",)),
+    "surface.kind": Field("str", doc="surface type", choices=("plane", "sine")),
     "surface.gamma_s": Field("float", "", "plane: Psi = r_x + gamma_s r_y + c"),
     "surface.c": Field("float", "m", "plane offset"),
+    "surface.a": Field("float", "rad/m", "sine: Psi = sin(a r_x + b) - r_y"),
+    "surface.b": Field("float", "rad", "sine phase"),
     "camera.focal_length": _pos(unit="m"),
     "camera.depth": _pos(unit="m", doc="distance to axis_point along the optical axis"),
     "camera.pixel_scale": Field("vector", "px/m", low=0, strict_low=True, length=2),
@@ -139,6 +153,7 @@ SCHEMA: dict[str, Field] = {
     "camera.tilt_deg": Field("float", "deg", low=-80.0, high=80.0),
     "task.image_start": Field("vector", "px", "x_d(0)", length=2),
     "task.image_velocity": Field("vector", "px/s", "dx_d/dt", length=2),
+    "task.image_path": Field("str", doc="x_d(t) shape", choices=("line", "surface")),
     "task.force_mean": Field("float", "N"),
     "task.force_amplitude": _nonneg(unit="N"),
     "task.force_frequency": _nonneg(unit="rad/s"),
@@ -147,23 +162,37 @@ SCHEMA: dict[str, Field] = {
     "estimates.depth": _pos(unit="m"),
     "estimates.pixel_scale": Field("vector", "px/m", low=0, strict_low=True, length=2),
     "estimates.gamma_s": Field("float", "", "estimated plane slope (gives d_hat)"),
+    "estimates.a": Field("float", "rad/m", "sine surface estimate a_hat"),
+    "estimates.b": Field("float", "rad", "sine surface estimate b_hat"),
     "estimates.dynamics": Field("str", doc="theta_d_hat(0)", choices=("zero", "true")),
+    "estimates.image_model": Field("str", doc="J_hat model", choices=("structural", "rbf")),
+    "estimates.normal_model": Field(
+        "str", doc="J_m^T (d - d_hat) model", choices=("structural", "rbf")
+    ),
+    "rbf.q1_range": Field("vector", "rad", "centre span over q1", length=2),
+    "rbf.q2_range": Field("vector", "rad", "centre span over q2", length=2),
+    "rbf.counts": Field("vector", "", "centres per joint axis", low=1, high=50, length=2),
+    "rbf.width": _pos(unit="rad", doc="phi = exp(-|q - c|^2 / width^2)"),
     "gains.alpha": _pos(unit="1/s"),
     "gains.beta": _pos(),
     "gains.gamma": _pos(unit="1/s"),
     "gains.K": Field("gain", length=2),
-    "gains.L_ki": Field("gain", length=lambda v: 2 * _n_joints(v)),
+    "gains.L_ki": Field("gain", length=lambda v: _n_params(v, "image_model", 2)),
     "gains.L_d": Field("gain", length=10),
     "gains.L_f": Field("gain", length=_n_joints),
-    "gains.L_md": Field("gain", length=lambda v: 2 * _n_joints(v)),
+    "gains.L_md": Field("gain", length=lambda v: _n_params(v, "normal_model", 1)),
     "noise.enabled": Field("bool"),
     "noise.image_sigma": _nonneg(unit="px"),
     "noise.force_sigma": _nonneg(unit="N"),
     "sensors.image_velocity": Field("str", choices=("filtered", "difference", "true")),
     "sensors.image_velocity_cutoff": _pos(unit="Hz"),
+    "sensors.image_error_cutoff": _nonneg(unit="Hz", doc="low-pass of x_meas - x_d; 0 = off"),
     "controller.rotation": Field("str", choices=("paper", "identity")),
     "controller.qr_ddot": Field("str", choices=("directional", "difference", "none")),
     "controller.adapt": Field("bool"),
+    "controller.rotation_safeguard_deg": Field(
+        "float", "deg", "R = I when R d_hat is beyond this angle from d_hat; 0 = off", 0.0, 90.0
+    ),
 }
 SECTIONS = sorted({k.split(".")[0] for k in SCHEMA if "." in k})
 
@@ -363,6 +392,9 @@ def validate(tree: Mapping[str, Any]) -> Scenario:
             continue
         checked[key] = _check_field(key, SCHEMA[key], flat[key], unflatten({**flat, **checked}))
     values = unflatten(checked)
+    counts = values["rbf"]["counts"]
+    if any(c != int(c) for c in counts):
+        raise ScenarioError("rbf.counts", f"must be whole numbers, got {counts}")
     _check_consistency(values)
     return Scenario(values)
 
@@ -395,6 +427,8 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
             "task.image_start",
             f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, outside the arm's reach",
         )
+    if v["task"]["image_path"] == "surface" and v["surface"]["kind"] != "sine":
+        raise ScenarioError("task.image_path", '"surface" needs surface.kind = "sine"')
     dist = true_surface(v).distance(r0)
     if abs(dist) > 1e-6:
         raise ScenarioError(

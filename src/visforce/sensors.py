@@ -16,6 +16,12 @@ plant (positive: the surface pushes). The measured image velocity is one of
   ``((x_k - x_d,k) - (x_{k-1} - x_d,k-1)) / dt``;
 - ``"true"``: the true image velocity ``J_I(r) J_m(q) qd`` (noise-free; an idealisation).
 
+Optionally (``image_error_cutoff > 0``, off in the paper's scenarios) the measured image error
+``x_meas - x_d`` is itself low-passed (first order, backward Euler, started at the first
+measurement) and every downstream use takes ``x_d + filtered error`` in place of ``x_meas``, the
+image velocity included: the reference's remedy for image noise that the rigid contact turns into
+force noise (SPEC section 7). It adds filter dynamics the paper's proof does not cover.
+
 The first sample has no difference: its error rate is taken as 0 (``xdot_meas(0) = xd_d(0)``).
 All noise comes from one seeded
 ``numpy.random.Generator``.
@@ -57,6 +63,8 @@ class Sensors:
     rng : numpy.random.Generator
     image_velocity : {"filtered", "difference", "true"}
     image_velocity_cutoff : float, Hz
+    image_error_cutoff : float, Hz
+        Low-pass of the measured image error (0: off).
     """
 
     arm: PlanarArm
@@ -67,17 +75,24 @@ class Sensors:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     image_velocity: str = "filtered"
     image_velocity_cutoff: float = 20.0
+    image_error_cutoff: float = 0.0
 
     def __post_init__(self) -> None:
         if self.image_velocity not in VELOCITY_SOURCES:
             raise ValueError(f"image_velocity must be one of {VELOCITY_SOURCES}")
         tau = 1.0 / (2.0 * math.pi * self.image_velocity_cutoff)
         self._a = self.dt / (self.dt + tau)
+        if self.image_error_cutoff > 0.0:
+            tau_e = 1.0 / (2.0 * math.pi * self.image_error_cutoff)
+            self._a_err = self.dt / (self.dt + tau_e)
+        else:
+            self._a_err = 0.0
         self.reset()
 
     def reset(self) -> None:
         """Forget the velocity filter's history."""
         self._prev_err: Array | None = None
+        self._err_f: Array | None = None
         self._vel = np.zeros(2)
 
     def true_image(self, q: Array, qd: Array) -> tuple[Array, Array]:
@@ -112,6 +127,12 @@ class Sensors:
             x = x_true + self.image_sigma * self.rng.standard_normal(2)
         else:
             x = x_true.copy()
+        if self._a_err > 0.0:
+            err = x - x_d
+            self._err_f = (
+                err if self._err_f is None else self._err_f + self._a_err * (err - self._err_f)
+            )
+            x = x_d + self._err_f
         lam_m = lam + self.force_sigma * self.rng.standard_normal() if self.force_sigma else lam
         mode = self.image_velocity
         if mode == "true":

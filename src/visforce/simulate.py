@@ -15,6 +15,7 @@ named status; the partial log is kept.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -33,7 +34,7 @@ Array = NDArray[np.float64]
 ProgressCallback = Callable[[float, float], None]
 
 
-def simulate(
+def _simulate(
     plant: ConstrainedPlant,
     sensors: Sensors,
     controller: Cheah2010Controller,
@@ -162,3 +163,11 @@ def simulate(
         progress(k_done * dt, duration)
     data = {k: v[:k_done] for k, v in log.items()}
     return RunLog(data, status=status, message=message, meta={"dt": dt, "substeps": substeps})
+
+
+@functools.wraps(_simulate)
+def simulate(*args, **kwargs) -> RunLog:
+    # A run that blows up must end with status "diverged", not a stream of overflow warnings:
+    # the loop checks for non-finite values itself.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _simulate(*args, **kwargs)

@@ -70,7 +70,7 @@ class TaskReference:
     force : ForceProfile
     """
 
-    path: LinearImagePath
+    path: LinearImagePath | SurfaceImagePath
     force: ForceProfile
 
     def __call__(self, t: float) -> Reference:
@@ -81,3 +81,60 @@ class TaskReference:
     def positions(self, t: ArrayLike) -> Array:
         """x_d at many times : (N, 2) px."""
         return np.array([self.path.position(float(ti)) for ti in np.asarray(t)])
+
+
+class SurfaceImagePath:
+    """The image of a curve as the camera sees it, followed at constant image-x speed.
+
+    ``x_d(t) = u_start + u_rate t`` and ``y_d(t) = v(x_d(t))``, where ``v(u)`` is a C2 cubic spline
+    through the images of a dense sampling of the curve ``r_y = curve(r_x)`` (Sec. IV-B: "an image
+    path in image space is obtained from the camera"). ``xd_d`` and ``xdd_d`` are the spline's
+    exact derivatives, so they are consistent with ``x_d`` (qr_ddot needs them).
+
+    Parameters
+    ----------
+    camera : Camera, the true camera (the path is what it sees)
+    curve : callable r_x -> r_y, m -> m, the true surface as a graph
+    rx_range : (2,) m, the sampled stretch of the curve
+    u_start : float, px, x_d(0)
+    u_rate : float, px/s
+    samples : int, number of curve points (spacing ~ 1e-5 m gives < 1e-9 m spline error)
+    """
+
+    def __init__(
+        self,
+        camera,
+        curve,
+        rx_range: tuple[float, float],
+        u_start: float,
+        u_rate: float,
+        samples: int = 4001,
+    ) -> None:
+        from scipy.interpolate import CubicSpline  # noqa: PLC0415
+
+        rx = np.linspace(rx_range[0], rx_range[1], int(samples))
+        pts = np.array([camera.project((x, curve(x))) for x in rx])
+        u, v = pts[:, 0], pts[:, 1]
+        if np.any(np.diff(u) <= 0):
+            order = np.argsort(u)
+            u, v = u[order], v[order]
+            if np.any(np.diff(u) <= 0):
+                raise ValueError("the curve's image is not a graph over image x")
+        self._spline = CubicSpline(u, v)
+        self._d1 = self._spline.derivative(1)
+        self._d2 = self._spline.derivative(2)
+        self.u_start = float(u_start)
+        self.u_rate = float(u_rate)
+        self.u_range = (float(u[0]), float(u[-1]))
+
+    def position(self, t: float) -> Array:
+        u = self.u_start + self.u_rate * t
+        return np.array([u, float(self._spline(u))])
+
+    def velocity_at(self, t: float) -> Array:
+        u = self.u_start + self.u_rate * t
+        return np.array([self.u_rate, float(self._d1(u)) * self.u_rate])
+
+    def acceleration_at(self, t: float) -> Array:
+        u = self.u_start + self.u_rate * t
+        return np.array([0.0, float(self._d2(u)) * self.u_rate**2])

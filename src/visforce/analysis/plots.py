@@ -327,10 +327,11 @@ def fig_estimates(log: Mapping[str, Any], title: str | None = None) -> Figure:
         else:
             t, (est,) = aligned
             for k in range(est.shape[1]):
+                many = est.shape[1] > 12  # e.g. RBF weights: lines without a legend entry each
                 (line,) = ax.plot(
                     t,
                     est[:, k],
-                    label=rf"$\hat\theta_{{{sub},{k + 1}}}$",
+                    label="_nolegend_" if many else rf"$\hat\theta_{{{sub},{k + 1}}}$",
                     linewidth=1.2,
                     **_style(t.size),
                 )
@@ -345,6 +346,11 @@ def fig_estimates(log: Mapping[str, Any], title: str | None = None) -> Figure:
                     )
                     any_truth = True
         ax.set_title(rf"$\hat\theta_{{{sub}}}$ ({name})", fontsize="medium")
+        if aligned is not None and aligned[1][0].shape[1] > 12:
+            ax.set_title(
+                rf"$\hat\theta_{{{sub}}}$ ({name}; {aligned[1][0].shape[1]} weights)",
+                fontsize="medium",
+            )
         handles, labels = ax.get_legend_handles_labels()
         if any_truth:
             handles.append(Line2D([], [], color="0.3", linestyle="--", linewidth=0.9))

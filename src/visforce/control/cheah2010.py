@@ -33,7 +33,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from visforce.control.base import Measurement, Reference
 from visforce.estimators.dynamics import two_link_Y_d
-from visforce.estimators.kinematics import PlanarImageKinematics
+from visforce.estimators.kinematics import (
+    PlanarImageKinematics,
+    StructuralImageJacobian,
+    StructuralNormalError,
+)
 from visforce.surface import Surface
 
 Array = NDArray[np.float64]
@@ -84,12 +88,17 @@ class ControllerOptions:
         False freezes every estimate (the same law with fixed estimates).
     gravity : float, m/s^2
         The gravity the dynamic regressor assumes (along -y).
+    rotation_safeguard_deg : float, deg
+        0 (off, the paper's law). Otherwise R = I whenever R d_hat would be more than this angle
+        from d_hat: a guard against the flip of R near ``s_bar || d_hat`` (SPEC section 7). Where
+        it acts, (36) does not hold and the paper's proof does not apply.
     """
 
     rotation: str = "paper"
     qr_ddot: str = "directional"
     adapt: bool = True
     gravity: float = 0.0
+    rotation_safeguard_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if self.rotation not in ROTATIONS:
@@ -110,6 +119,8 @@ class InitialEstimates:
     theta_d : (10,) dynamic parameters
     link_lengths : (n,) m, the fixed link lengths for ``r_hat = h(q; l_hat)``
     surface : Surface, the estimated surface giving ``d_hat(r_hat)``
+    image_model : the image-Jacobian model, linear in theta_ki (structural, or an RBF network)
+    normal_model : the model of ``J_m^T (d - d_hat)``, linear in theta_md (structural or RBF)
     """
 
     theta_ki: Array
@@ -118,6 +129,8 @@ class InitialEstimates:
     theta_d: Array
     link_lengths: Array
     surface: Surface
+    image_model: StructuralImageJacobian | None = None
+    normal_model: StructuralNormalError | None = None
 
 
 @dataclass
@@ -147,6 +160,12 @@ class Cheah2010Controller:
         if n != 2:
             raise ValueError("Cheah2010Controller implements the 2-link planar case (n = m = 2)")
         self.kin = PlanarImageKinematics(n)
+        self.image_model = self.estimates.image_model or StructuralImageJacobian(n)
+        self.normal_model = self.estimates.normal_model or StructuralNormalError(n)
+        if len(self.estimates.theta_ki) != self.image_model.n_params:
+            raise ValueError("theta_ki does not match the image model's parameter count")
+        if len(self.estimates.theta_md) != self.normal_model.n_params:
+            raise ValueError("theta_md does not match the normal-error model's parameter count")
         self.reset()
 
     def reset(self) -> None:
@@ -174,8 +193,13 @@ class Cheah2010Controller:
         if ns == 0.0 or not math.isfinite(ns):
             return d_hat
         Rd = np.array([-s_bar[1], s_bar[0]]) / ns
-        if Rd @ d_hat < 0.0:
+        cos_angle = Rd @ d_hat
+        if cos_angle < 0.0:
             Rd = -Rd
+            cos_angle = -cos_angle
+        guard = self.options.rotation_safeguard_deg
+        if guard > 0.0 and cos_angle < math.cos(math.radians(guard)):
+            return d_hat
         return Rd
 
     def step(self, meas: Measurement, ref: Reference) -> Array:
@@ -194,7 +218,8 @@ class Cheah2010Controller:
         q, qd, lam = meas.q, meas.qd, meas.lam
         alpha, beta, gamma, K = g.alpha, g.beta, g.gamma, g.K
         # 1. estimated Jacobians
-        Jh = kin.image_jacobian(q, self.theta_ki)
+        im = self.image_model
+        Jh = im.jacobian(q, self.theta_ki)
         Jmh = kin.task_jacobian(q, self.theta_f)
         Jh_inv = np.linalg.inv(Jh)
         Jmh_inv = np.linalg.inv(Jmh)
@@ -221,8 +246,8 @@ class Cheah2010Controller:
         s = qd - qr_dot
         # update-law rates (needed by the directional qr_ddot)
         Y_f = kin.Y_f(q, d_hat)
-        Y_md = kin.Y_md(q)
-        Y_ki = kin.Y_ki(q, qd)
+        Y_md = self.normal_model.Y(q)
+        Y_ki = im.Y(q, qd)
         adapt = self.options.adapt
         if adapt:
             th_f_dot = g.L_f @ (Y_f.T @ s) * lam
@@ -232,10 +257,10 @@ class Cheah2010Controller:
         method = self.options.qr_ddot
         if method == "directional":
             Rd_dot = np.zeros(2) if self._prev_Rd is None else (Rd - self._prev_Rd) / dt
-            Jh_dot = kin.image_jacobian_dot(q, qd, self.theta_ki)
+            Jh_dot = im.jacobian_dot(q, qd, self.theta_ki)
             Jmh_dot = kin.task_jacobian_dot(q, qd, self.theta_f)
             if adapt:
-                Jh_dot = Jh_dot + kin.image_jacobian(q, th_ki_dot)
+                Jh_dot = Jh_dot + im.jacobian(q, th_ki_dot)
                 Jmh_dot = Jmh_dot + kin.task_jacobian(q, th_f_dot)
             v_dot = ref.xdd_d - alpha * dx_dot
             qr_ddot = Jh_inv @ (v_dot - Jh_dot @ Jv) + beta * (

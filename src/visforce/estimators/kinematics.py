@@ -114,3 +114,37 @@ class PlanarImageKinematics:
         """theta_md : (2n,) m from lengths (n,) and the normal error ``e = d - d_hat`` (2,)."""
         lengths = np.asarray(lengths, float)
         return np.concatenate([lengths * e[0], lengths * e[1]])
+
+
+class StructuralImageJacobian:
+    """The image Jacobian of the paper's Sec. IV, ``J_hat(q; theta_ki)`` linear in theta_ki."""
+
+    def __init__(self, n: int) -> None:
+        self.kin = PlanarImageKinematics(n)
+        self.n = int(n)
+        self.n_params = 2 * self.n
+
+    def jacobian(self, q: ArrayLike, theta: Array) -> Array:
+        """J_hat(q; theta_ki) : (2, n) px/rad."""
+        return self.kin.image_jacobian(q, theta)
+
+    def jacobian_dot(self, q: ArrayLike, qd: ArrayLike, theta: Array) -> Array:
+        """dJ_hat/dt along qd with fixed theta_ki : (2, n)."""
+        return self.kin.image_jacobian_dot(q, qd, theta)
+
+    def Y(self, q: ArrayLike, qd: ArrayLike) -> Array:
+        """Y_ki(q, qd) : (2, 2n)."""
+        return self.kin.Y_ki(q, qd)
+
+
+class StructuralNormalError:
+    """``J_m^T (d - d_hat) = Y_md(q) theta_md`` (exact for a plane: constant normals)."""
+
+    def __init__(self, n: int) -> None:
+        self.kin = PlanarImageKinematics(n)
+        self.n = int(n)
+        self.n_params = 2 * self.n
+
+    def Y(self, q: ArrayLike) -> Array:
+        """Y_md(q) : (n, 2n)."""
+        return self.kin.Y_md(q)
