@@ -15,11 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# shared/ lies beside the project's root, for developers and in CI
 REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "planar_noisefree.npz"
-if not REF.exists():  # a clone elsewhere: the CI copy of shared/ lies beside the project
-    REF = (
-        Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "planar_noisefree.npz"
-    )
 
 pytestmark = pytest.mark.skipif(not REF.exists(), reason="shared/reference not available")
 

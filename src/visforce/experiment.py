@@ -318,8 +318,3 @@ def run(scenario: Scenario, progress: ProgressCallback | None = None) -> tuple[R
     log.data["V_rhs"] = rhs
     summary = summarize(log, setup)
     return log, summary
-
-
-def angle_deg(rad: float) -> float:
-    """Radians to degrees."""
-    return math.degrees(rad)

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from visforce.control.base import Reference
 
@@ -77,10 +77,6 @@ class TaskReference:
         """The reference at time t : s."""
         p = self.path
         return Reference(p.position(t), p.velocity_at(t), p.acceleration_at(t), self.force(t))
-
-    def positions(self, t: ArrayLike) -> Array:
-        """x_d at many times : (N, 2) px."""
-        return np.array([self.path.position(float(ti)) for ti in np.asarray(t)])
 
 
 class SurfaceImagePath:

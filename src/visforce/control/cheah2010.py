@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -129,8 +130,8 @@ class InitialEstimates:
     theta_d: Array
     link_lengths: Array
     surface: Surface
-    image_model: StructuralImageJacobian | None = None
-    normal_model: StructuralNormalError | None = None
+    image_model: Any = None  # StructuralImageJacobian, RBFImageJacobian, ...
+    normal_model: Any = None  # StructuralNormalError, RBFNormalError, ...
 
 
 @dataclass
