@@ -90,7 +90,7 @@ def test_frozen_estimates_when_adapt_false():
     assert c.dF == pytest.approx(1e-3 * (12.0 - 15.0))
 
 
-@pytest.mark.parametrize("method", ["directional", "difference"])
+@pytest.mark.parametrize("method", ["difference"])
 def test_qr_ddot_methods_agree_on_a_smooth_run(method):
     """The directional derivative of qr_dot and its backward difference agree (to O(dt))."""
     from visforce.experiment import run

@@ -9,6 +9,7 @@ bound 2e-3 (issue 2) separates the two by two orders of magnitude.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from visforce.analysis.metrics import lyapunov_check
 
@@ -38,16 +39,21 @@ def test_identity_rotation_breaks_eq46(planar_lyapunov_identity):
 
 
 def test_V_components_at_t0(planar_lyapunov_paper):
-    """At t = 0 (rest, dx = 0, dF = 0) V is the parameter-error energy alone."""
+    """At t = 0 (rest, dx = 0, dF = 0) V is the parameter-error energy plus 1/2 s^T M s."""
+    from visforce.experiment import build
+    from visforce.scenario import load_scenario
+
     log, _ = planar_lyapunov_paper
     L = 500.0  # all L_* = I/500 in the paper's IV-A
     total = 0.0
     for name in ("d", "f", "ki", "md"):
         d = log[f"theta_{name}_true"] - log[f"theta_{name}_hat"][0]
         total += 0.5 * L * float(d @ d)
-    s0 = log["s"][0]
     assert np.hypot(*(log["x"][0] - log["x_d"][0])) < 1e-9
-    # the sliding-vector term is small but not zero (qr_dot(0) != 0)
-    assert log["V"][0] > total
-    assert log["V"][0] - total < 1.0 + 1e-3 * total
-    assert np.all(np.isfinite(s0))
+    assert log["dF"][0] == 0.0
+    arm = build(load_scenario("planar")).plant.arm
+    s0 = log["s"][0]
+    kinetic = 0.5 * s0 @ arm.mass_matrix(log["q"][0]) @ s0
+    assert kinetic > 0.0  # qr_dot(0) != 0 although the arm is at rest
+    # alpha dx^T K dx contributes ~1e-21 (dx ~ 1e-13 px): V(0) is the sum to round-off of V
+    assert log["V"][0] == pytest.approx(total + kinetic, rel=1e-13, abs=1e-6)

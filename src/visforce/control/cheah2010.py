@@ -161,6 +161,8 @@ class Cheah2010Controller:
         if n != 2:
             raise ValueError("Cheah2010Controller implements the 2-link planar case (n = m = 2)")
         self.kin = PlanarImageKinematics(n)
+        guard = self.options.rotation_safeguard_deg
+        self._guard_cos = math.cos(math.radians(guard)) if guard > 0.0 else None
         self.image_model = self.estimates.image_model or StructuralImageJacobian(n)
         self.normal_model = self.estimates.normal_model or StructuralNormalError(n)
         if len(self.estimates.theta_ki) != self.image_model.n_params:
@@ -198,8 +200,7 @@ class Cheah2010Controller:
         if cos_angle < 0.0:
             Rd = -Rd
             cos_angle = -cos_angle
-        guard = self.options.rotation_safeguard_deg
-        if guard > 0.0 and cos_angle < math.cos(math.radians(guard)):
+        if self._guard_cos is not None and cos_angle < self._guard_cos:
             return d_hat
         return Rd
 
