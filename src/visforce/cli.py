@@ -97,13 +97,8 @@ def print_summary(summary: dict[str, Any], out: Path) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``visforce run``."""
-    overrides: list[str] = list(args.set or [])
-    if args.seed is not None:
-        overrides.append(f"sim.seed={args.seed}")
-    if args.duration is not None:
-        overrides.append(f"sim.duration={args.duration}")
     try:
-        scenario = load_scenario(args.scenario, overrides)
+        scenario = load_scenario(args.scenario, _overrides(args))
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -130,6 +125,50 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print_summary(summary, out)
     return EXIT_OK if log.completed else EXIT_STOPPED
+
+
+def _overrides(args: argparse.Namespace) -> list[str]:
+    overrides: list[str] = list(args.set or [])
+    if args.seed is not None:
+        overrides.append(f"sim.seed={args.seed}")
+    if args.duration is not None:
+        overrides.append(f"sim.duration={args.duration}")
+    return overrides
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``visforce compare``."""
+    from visforce.compare import CONTROLLERS, run_compare  # noqa: PLC0415
+
+    names = [c.strip() for c in args.controllers.split(",")] if args.controllers else None
+    names = names or list(CONTROLLERS)
+    unknown = [c for c in names if c not in CONTROLLERS]
+    if unknown:
+        print(
+            f"visforce: error: --controllers: unknown {', '.join(unknown)}; "
+            f"known: {', '.join(CONTROLLERS)}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    try:
+        scenario = load_scenario(args.scenario, _overrides(args))
+    except ScenarioError as exc:
+        print(f"visforce: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out else Path("out") / f"compare-{scenario.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+
+    def on_start(name: str, i: int, n: int) -> None:
+        if not args.quiet:
+            el = time.perf_counter() - t0
+            print(f"[{i + 1}/{n}] {name} (elapsed {el:.1f} s)", file=sys.stderr, flush=True)
+
+    run_compare(scenario, names, out, figures=not args.no_figures, on_start=on_start)
+    if not args.quiet:
+        print((out / "compare.md").read_text(), end="")
+        print(f"outputs in {out}")
+    return EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -159,6 +198,24 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="print nothing but errors")
     r.set_defaults(func=cmd_run)
+    c = sub.add_parser(
+        "compare",
+        help="run the paper's law beside baselines and ablations; write compare.json, .md, .png",
+    )
+    c.add_argument("scenario", help="a built-in scenario name or a path to a .toml file")
+    c.add_argument(
+        "--controllers",
+        metavar="A,B,...",
+        help="comma-separated subset of: cheah2010, exact, fixed, no-rotation, arimoto, "
+        "naive-image, hybrid-known (default: all)",
+    )
+    c.add_argument("--set", action="append", metavar="KEY=VALUE", help="as for run")
+    c.add_argument("--out", metavar="DIR", help="output folder (default out/compare-<name>)")
+    c.add_argument("--seed", type=int, help="noise seed, the same for every controller")
+    c.add_argument("--duration", type=float, help="simulated seconds")
+    c.add_argument("--no-figures", action="store_true", help="skip the overlay figure")
+    c.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    c.set_defaults(func=cmd_compare)
     return p
 
 

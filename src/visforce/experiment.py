@@ -18,6 +18,13 @@ from numpy.typing import NDArray
 
 from visforce.analysis.metrics import lyapunov, summarize
 from visforce.camera import Camera
+from visforce.control.baselines import (
+    ArimotoController,
+    BaselineGains,
+    HybridKnownController,
+    ModelBelief,
+    NaiveImageController,
+)
 from visforce.control.cheah2010 import (
     Cheah2010Controller,
     ControllerOptions,
@@ -27,6 +34,7 @@ from visforce.control.cheah2010 import (
 )
 from visforce.estimators.dynamics import N_THETA_D
 from visforce.estimators.kinematics import (
+    CameraImageJacobian,
     PlanarImageKinematics,
     StructuralImageJacobian,
     StructuralNormalError,
@@ -98,7 +106,7 @@ class Setup:
     plant: ConstrainedPlant
     camera: Camera
     sensors: Sensors
-    controller: Cheah2010Controller
+    controller: Any  # Cheah2010Controller or a baseline from visforce.control.baselines
     reference: TaskReference
     q0: Array
     qd0: Array
@@ -106,6 +114,19 @@ class Setup:
     dt: float
     substeps: int
     truth: Truth
+
+
+def estimated_camera(v: Mapping[str, Any]) -> Camera:
+    """The camera the controller believes in (``estimates.*``)."""
+    e = v["estimates"]
+    return Camera(
+        focal_length=e["focal_length"],
+        depth=e["depth"],
+        pixel_scale=tuple(e["pixel_scale"]),
+        principal_point=tuple(e["principal_point"]),
+        axis_point=tuple(e["axis_point"]),
+        tilt_deg=e["tilt_deg"],
+    )
 
 
 def estimated_surface(v: Mapping[str, Any]) -> Surface:
@@ -164,6 +185,9 @@ def build(scenario: Scenario) -> Setup:
     if est["image_model"] == "rbf":
         image_model = RBFImageJacobian(net, n)
         theta_ki0 = fit_rbf_image_jacobian(image_model, v, theta_ki0)
+    elif est["image_model"] == "camera":
+        image_model = CameraImageJacobian(estimated_camera(v), l_hat)
+        theta_ki0 = np.zeros(0)
     normal_model = RBFNormalError(net, n) if est["normal_model"] == "rbf" else None
     normal_model = normal_model or StructuralNormalError(n)
     estimates = InitialEstimates(
@@ -188,13 +212,31 @@ def build(scenario: Scenario) -> Setup:
         L_md=as_gain_matrix(g["L_md"], normal_model.n_params),
     )
     c = v["controller"]
+    # gravity is a known constant of the environment (the masses it acts on are not known)
     options = ControllerOptions(
         rotation=c["rotation"],
         qr_ddot=c["qr_ddot"],
         adapt=c["adapt"],
+        gravity=v["robot"]["gravity"],
         rotation_safeguard_deg=c["rotation_safeguard_deg"],
     )
-    controller = Cheah2010Controller(gains, estimates, dt, options)
+    if c["kind"] == "cheah2010":
+        controller = Cheah2010Controller(gains, estimates, dt, options)
+    else:
+        belief = ModelBelief(
+            link_lengths=l_hat,
+            theta_d=theta_d0,
+            surface=estimates.surface,
+            camera=estimated_camera(v),
+            gravity=v["robot"]["gravity"],
+        )
+        bg = BaselineGains(**v["baseline"])
+        if c["kind"] == "arimoto":
+            controller = ArimotoController(belief, bg, dt)
+        elif c["kind"] == "hybrid-known":
+            controller = HybridKnownController(belief, bg, dt)
+        else:
+            controller = NaiveImageController(belief, bg, dt, theta_ki=theta_ki0)
     return Setup(
         scenario=scenario,
         plant=plant,
@@ -264,7 +306,13 @@ def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
     theta_d = arm.dynamic_parameters(v["contact"]["friction"])
     theta_f = arm.link_lengths.copy()
     surf = true_surface(v)
-    if isinstance(surf, PlaneSurface):
+    est = v["estimates"]
+    exact_normal = surf == estimated_surface(v) and np.array_equal(
+        est["link_lengths"], arm.link_lengths
+    )
+    if exact_normal:  # d_hat(r_hat) = d(r) everywhere: the normal error is zero
+        theta_md = np.zeros(2 * n)
+    elif isinstance(surf, PlaneSurface):
         e = surf.normal(np.zeros(2)) - estimated_surface(v).normal(np.zeros(2))
         theta_md = PlanarImageKinematics.theta_md_from(arm.link_lengths, e)
     else:
@@ -273,7 +321,8 @@ def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
         theta_ki = PlanarImageKinematics.theta_ki_from(cam.scale(), arm.link_lengths)
     else:
         theta_ki = np.full(2 * n, np.nan)
-    est = v["estimates"]
+    if est["image_model"] == "camera":  # a known camera model has no parameters
+        theta_ki = np.zeros(0)
     units = int(np.prod([int(c) for c in v["rbf"]["counts"]]))
     if est["image_model"] == "rbf":  # a network has no true weight vector
         theta_ki = np.full(2 * n * units, np.nan)

@@ -104,7 +104,10 @@ def _n_joints(v: Mapping[str, Any]) -> int:
 def _n_params(v: Mapping[str, Any], model_key: str, rbf_outputs: int) -> int:
     """Parameter count of a structural (2n) or RBF (outputs x n x units) model."""
     n = _n_joints(v)
-    if v.get("estimates", {}).get(model_key) == "rbf":
+    model = v.get("estimates", {}).get(model_key)
+    if model == "camera":
+        return 0
+    if model == "rbf":
         try:
             units = int(np.prod([int(c) for c in v["rbf"]["counts"]]))
         except (KeyError, TypeError, ValueError):
@@ -165,7 +168,12 @@ SCHEMA: dict[str, Field] = {
     "estimates.a": Field("float", "rad/m", "sine surface estimate a_hat"),
     "estimates.b": Field("float", "rad", "sine surface estimate b_hat"),
     "estimates.dynamics": Field("str", doc="theta_d_hat(0)", choices=("zero", "true")),
-    "estimates.image_model": Field("str", doc="J_hat model", choices=("structural", "rbf")),
+    "estimates.tilt_deg": Field("float", "deg", "believed camera tilt (model-based)", -80, 80),
+    "estimates.axis_point": Field("vector", "m", "believed optical-axis point", length=2),
+    "estimates.principal_point": Field("vector", "px", "believed principal point", length=2),
+    "estimates.image_model": Field(
+        "str", doc="J_hat model", choices=("structural", "rbf", "camera")
+    ),
     "estimates.normal_model": Field(
         "str", doc="J_m^T (d - d_hat) model", choices=("structural", "rbf")
     ),
@@ -187,9 +195,17 @@ SCHEMA: dict[str, Field] = {
     "sensors.image_velocity": Field("str", choices=("filtered", "difference", "true")),
     "sensors.image_velocity_cutoff": _pos(unit="Hz"),
     "sensors.image_error_cutoff": _nonneg(unit="Hz", doc="low-pass of x_meas - x_d; 0 = off"),
+    "controller.kind": Field(
+        "str", doc="control law", choices=("cheah2010", "arimoto", "naive-image", "hybrid-known")
+    ),
     "controller.rotation": Field("str", choices=("paper", "identity")),
     "controller.qr_ddot": Field("str", choices=("directional", "difference", "none")),
     "controller.adapt": Field("bool"),
+    "baseline.alpha": _pos(unit="1/s", doc="arimoto, naive-image: position error gain"),
+    "baseline.K_s": _pos(unit="N m s/rad", doc="arimoto, naive-image: sliding-vector gain"),
+    "baseline.force_integral": _nonneg(unit="1/s", doc="baselines: force-integral gain"),
+    "baseline.kp": _pos(unit="1/s^2", doc="hybrid-known: position gain"),
+    "baseline.kv": _pos(unit="1/s", doc="hybrid-known: velocity gain"),
     "controller.rotation_safeguard_deg": Field(
         "float", "deg", "R = I when R d_hat is beyond this angle from d_hat; 0 = off", 0.0, 90.0
     ),
@@ -306,6 +322,8 @@ def _check_field(key: str, f: Field, v: Any, values: Mapping[str, Any]) -> Any:
             raise bad()
         return [float(x) for x in v]
     if k == "gain":
+        if n == 0 and not _is_number(v):
+            raise bad("must be a positive number (the model has no parameters to adapt)")
         if _is_number(v):
             if not (math.isfinite(float(v)) and float(v) > 0):
                 raise bad()

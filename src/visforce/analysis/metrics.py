@@ -13,8 +13,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from visforce.estimators.kinematics import PlanarImageKinematics
-
 if TYPE_CHECKING:
     from visforce.experiment import Setup
     from visforce.runlog import RunLog
@@ -46,12 +44,16 @@ def lyapunov(log: RunLog, setup: Setup) -> tuple[Array, Array]:
     V : (N,)
     rhs : (N,) 1/s units of V
     """
+    from visforce.control.cheah2010 import Cheah2010Controller  # noqa: PLC0415
+
+    N = len(log.t)
+    if not isinstance(setup.controller, Cheah2010Controller):  # V is the paper's law's
+        return np.full(N, np.nan), np.full(N, np.nan)
     g = setup.controller.gains
     tr = setup.truth
     plant = setup.plant
     arm = plant.arm
-    kin = PlanarImageKinematics(arm.n)
-    N = len(log.t)
+    kin = setup.controller.image_model
     if N == 0:
         return np.zeros(0), np.zeros(0)
     parts = [
@@ -79,7 +81,7 @@ def lyapunov(log: RunLog, setup: Setup) -> tuple[Array, Array]:
     for k in range(N):
         q, qd, s = log["q"][k], log["qd"][k], log["s"][k]
         V[k] += 0.5 * s @ arm.mass_matrix(q) @ s
-        y = kin.Y_ki(q, qd) @ dth_ki[k]
+        y = kin.Y(q, qd) @ dth_ki[k]
         rhs[k] -= s @ plant.friction_matrix(q) @ s + y @ K @ y
     return V, rhs
 

@@ -509,3 +509,39 @@ def save_figures(
         _save_atomic(fig, path, dpi)
         written.append(path)
     return written
+
+
+def fig_compare(logs: Mapping[str, Mapping[str, Any]], title: str | None = None) -> Figure:
+    """Overlay of several runs: image error norm (px, log scale) and force error (N) against t.
+
+    Parameters
+    ----------
+    logs : mapping of controller name -> log (each with ``t``, ``x``, ``x_d``, ``lam``,
+        ``lam_d``; true signals)
+    """
+    fig = _new_figure(title, nrows=2, sharex=True)
+    top, bottom = _axes(fig)
+    for name, log in logs.items():
+        t = _series(log, "t")
+        x, xd = _series(log, "x"), _series(log, "x_d")
+        lam, lam_d = _scalar_series(log, "lam"), _scalar_series(log, "lam_d")
+        if t is None or x is None or xd is None or lam is None or lam_d is None or t.size == 0:
+            continue
+        e = np.hypot(*(x - xd).T)
+        top.semilogy(t, np.maximum(e, 1e-6), label=name, linewidth=1.1)
+        bottom.plot(t, lam - lam_d, label=name, linewidth=0.9)
+    top.set_title("image error |x - x_d| (true)", fontsize="medium")
+    bottom.set_title(r"force error $\lambda - \lambda_d$ (true)", fontsize="medium")
+    _finish(top, None, "image error [px]", ncol=2)
+    _finish(bottom, "t [s]", "force error [N]", ncol=2)
+    return fig
+
+
+def save_compare_figure(
+    logs: Mapping[str, Mapping[str, Any]], path: str | os.PathLike[str], dpi: int = 120
+) -> pathlib.Path:
+    """Write :func:`fig_compare` as a PNG (atomically) and return its path."""
+    p = pathlib.Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    _save_atomic(fig_compare(logs), p, dpi)
+    return p

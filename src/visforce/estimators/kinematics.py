@@ -148,3 +148,43 @@ class StructuralNormalError:
     def Y(self, q: ArrayLike) -> Array:
         """Y_md(q) : (n, 2n)."""
         return self.kin.Y_md(q)
+
+
+class CameraImageJacobian:
+    """A known camera model: ``J_hat(q) = J_I(h(q; l)) J_m(q; l)`` with no adapted parameters.
+
+    For the best-case baselines (``exact``) when the camera is tilted and the structural regressor
+    cannot be exact. It has no parameters (``n_params = 0``): ``Y`` is empty and adaptation of the
+    image kinematics is switched off by construction.
+
+    Parameters
+    ----------
+    camera : Camera-like with ``jacobian(r)`` (2, 2) px/m, the believed camera
+    lengths : (n,) m, the believed link lengths
+    """
+
+    def __init__(self, camera, lengths: ArrayLike) -> None:
+        self.camera = camera
+        self.lengths = np.asarray(lengths, float)
+        self.kin = PlanarImageKinematics(self.lengths.size)
+        self.n = self.lengths.size
+        self.n_params = 0
+
+    def jacobian(self, q: ArrayLike, theta: Array) -> Array:
+        """J_hat(q) : (2, n) px/rad (theta is ignored: there is none)."""
+        r = self.kin.forward_kinematics(q, self.lengths)
+        return self.camera.jacobian(r) @ self.kin.task_jacobian(q, self.lengths)
+
+    def jacobian_dot(self, q: ArrayLike, qd: ArrayLike, theta: Array) -> Array:
+        """dJ_hat/dt along qd : (2, n), by a central difference (h = 1e-6 rad: error ~1e-10)."""
+        q = np.asarray(q, float)
+        qd = np.asarray(qd, float)
+        nrm = float(np.linalg.norm(qd))
+        if nrm == 0.0:
+            return np.zeros((2, self.n))
+        h = 1e-6 / nrm
+        return (self.jacobian(q + h * qd, theta) - self.jacobian(q - h * qd, theta)) / (2 * h)
+
+    def Y(self, q: ArrayLike, qd: ArrayLike) -> Array:
+        """An empty regressor : (2, 0)."""
+        return np.zeros((2, 0))

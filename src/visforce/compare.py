@@ -1,0 +1,173 @@
+"""``visforce compare``: the paper's law beside baselines and ablations on one scenario.
+
+Every controller runs the same scenario, noise seed and duration. The variants are scenario
+overrides, so each run's resolved ``scenario.toml`` records exactly what that controller was given
+- including the truth handed to the best-case and model-based baselines as their estimates:
+
+- ``cheah2010``: the scenario as it is (the paper's adaptive law);
+- ``exact``: the same law, every estimate set to the truth, adaptation off (the best case);
+- ``fixed``: the same law, adaptation off, the initial estimates (what adaptation buys);
+- ``no-rotation``: the same law with R = I (what eq. 36 buys);
+- ``arimoto``: the joint-space projection method of eq. (11), exact models;
+- ``naive-image``: the image-space sliding vector of eq. (12), the initial estimates;
+- ``hybrid-known``: computed-torque hybrid vision/force control with exact models.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from visforce.runlog import RunLog, atomic_write_text
+from visforce.scenario import Scenario
+
+CONTROLLERS = (
+    "cheah2010",
+    "exact",
+    "fixed",
+    "no-rotation",
+    "arimoto",
+    "naive-image",
+    "hybrid-known",
+)
+
+ROW_METRICS = (
+    "t_end",
+    "image_error_rms_px",
+    "image_error_max_px",
+    "force_error_rms_N",
+    "force_error_max_N",
+    "lambda_min_N",
+    "torque_max_Nm",
+    "R_angle_max_deg",
+)
+
+
+def truth_as_estimates(sc: Scenario) -> list[tuple[str, Any]]:
+    """Overrides that set every ``estimates.*`` of a scenario to the truth it simulates."""
+    v = sc.values
+    cam, surf = v["camera"], v["surface"]
+    out: list[tuple[str, Any]] = [
+        ("estimates.link_lengths", v["robot"]["link_lengths"]),
+        ("estimates.focal_length", cam["focal_length"]),
+        ("estimates.depth", cam["depth"]),
+        ("estimates.pixel_scale", cam["pixel_scale"]),
+        ("estimates.tilt_deg", cam["tilt_deg"]),
+        ("estimates.axis_point", cam["axis_point"]),
+        ("estimates.principal_point", cam["principal_point"]),
+        ("estimates.gamma_s", surf["gamma_s"]),
+        ("estimates.a", surf["a"]),
+        ("estimates.b", surf["b"]),
+        ("estimates.dynamics", "true"),
+    ]
+    return out
+
+
+def _scalar_gain(value: Any) -> float:
+    """A gain as a scalar (its first diagonal entry when it is a matrix)."""
+    return float(value[0][0]) if isinstance(value, list) else float(value)
+
+
+def variant_overrides(name: str, sc: Scenario) -> list[tuple[str, Any]]:
+    """The scenario overrides that make controller ``name`` out of a scenario."""
+    if name == "cheah2010":
+        return []
+    if name == "fixed":
+        return [("controller.adapt", False)]
+    if name == "no-rotation":
+        return [("controller.rotation", "identity")]
+    if name == "naive-image":
+        return [("controller.kind", "naive-image")]
+    if name in ("arimoto", "hybrid-known"):
+        return [*truth_as_estimates(sc), ("controller.kind", name)]
+    if name == "exact":
+        tilted = sc.get("camera.tilt_deg") != 0.0
+        return [
+            *truth_as_estimates(sc),
+            ("controller.adapt", False),
+            ("estimates.image_model", "camera" if tilted else "structural"),
+            ("estimates.normal_model", "structural"),
+            # the adaptation gains are unused (adapt = false); scalars fit any model size
+            ("gains.L_ki", _scalar_gain(sc.get("gains.L_ki"))),
+            ("gains.L_md", _scalar_gain(sc.get("gains.L_md"))),
+        ]
+    raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
+
+
+def run_compare(
+    sc: Scenario,
+    names: list[str],
+    out: Path,
+    figures: bool = True,
+    on_start: Callable[[str, int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run each controller on the scenario; write compare.json, compare.md, figures.
+
+    Each run's own ``summary.json``, ``scenario.toml`` and ``log.npz`` go to ``out/<name>/``. A
+    controller that fails (its run stops early, or raises) gets its status in its row; the
+    others still run.
+
+    Returns
+    -------
+    list of dict, one row per controller: ``name``, ``status``, ``message`` and the summary
+    metrics of that run.
+    """
+    from visforce.experiment import run  # noqa: PLC0415
+
+    rows: list[dict[str, Any]] = []
+    logs: dict[str, RunLog] = {}
+    for i, name in enumerate(names):
+        if on_start is not None:
+            on_start(name, i, len(names))
+        row: dict[str, Any] = {"name": name}
+        try:
+            variant = sc.with_overrides(variant_overrides(name, sc))
+            log, summary = run(variant)
+        except Exception as exc:  # a failed controller is a row, not the end of the comparison
+            row.update({"status": f"error: {type(exc).__name__}: {exc}", "message": ""})
+            row.update({k: None for k in ROW_METRICS})
+            rows.append(row)
+            continue
+        d = out / name
+        d.mkdir(parents=True, exist_ok=True)
+        log.save(d / "log.npz")
+        atomic_write_text(d / "scenario.toml", variant.to_toml())
+        atomic_write_text(d / "summary.json", json.dumps(summary, indent=2) + "\n")
+        row.update({"status": summary["status"], "message": summary["message"]})
+        row.update({k: summary.get(k) for k in ROW_METRICS})
+        rows.append(row)
+        logs[name] = log
+    atomic_write_text(out / "compare.json", json.dumps(rows, indent=2) + "\n")
+    atomic_write_text(out / "compare.md", markdown_table(rows, sc))
+    if figures and logs:
+        from visforce.analysis.plots import save_compare_figure  # noqa: PLC0415
+
+        save_compare_figure({k: v.data for k, v in logs.items()}, out / "compare.png")
+    return rows
+
+
+def _f(v: Any, digits: int = 3) -> str:
+    return "-" if v is None else f"{v:.{digits}g}"
+
+
+def markdown_table(rows: list[dict[str, Any]], sc: Scenario) -> str:
+    """compare.md: one row per controller."""
+    noise = "on" if sc.get("noise.enabled") else "off"
+    head = (
+        f"Scenario `{sc.name}`, noise {noise}, seed {sc.get('sim.seed')}, "
+        f"{sc.get('sim.duration'):g} s. Image errors over the last half, force errors over "
+        "t >= 1 s, all from the true signals.\n\n"
+        "| controller | status | image RMS [px] | image max [px] | force RMS [N] "
+        "| force max [N] | peak torque [N m] |\n|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for r in rows:
+        status = r["status"] if not r.get("message") else f"{r['status']} ({r['message']})"
+        lines.append(
+            f"| {r['name']} | {status} | {_f(r['image_error_rms_px'])} "
+            f"| {_f(r['image_error_max_px'])} | {_f(r['force_error_rms_N'])} "
+            f"| {_f(r['force_error_max_N'])} | {_f(r['torque_max_Nm'])} |"
+        )
+    return head + "\n".join(lines) + "\n"
