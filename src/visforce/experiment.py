@@ -331,8 +331,27 @@ def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
     return Truth(theta_d, theta_f, theta_md, theta_ki)
 
 
-def run(scenario: Scenario, progress: ProgressCallback | None = None) -> tuple[RunLog, dict]:
+ENGINES = ("auto", "fast", "readable")
+
+
+def run(
+    scenario: Scenario,
+    progress: ProgressCallback | None = None,
+    engine: str = "auto",
+    lyapunov_terms: bool = True,
+) -> tuple[RunLog, dict]:
     """Simulate a scenario and analyse it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    progress : callable(t, duration), optional (the readable loop reports; the fast one is
+        one call of ~20 ms)
+    engine : {"auto", "fast", "readable"}
+        ``"fast"``: the compiled loop of :mod:`visforce.fast` (the same numbers to ~1e-12);
+        ``"readable"``: :func:`visforce.simulate.simulate`; ``"auto"``: fast where it applies.
+    lyapunov_terms : bool
+        Compute V and the right-hand side of (46) (skip it in sweeps).
 
     Returns
     -------
@@ -342,19 +361,31 @@ def run(scenario: Scenario, progress: ProgressCallback | None = None) -> tuple[R
     summary : dict
         The figures of :func:`visforce.analysis.metrics.summarize`.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}")
     setup = build(scenario)
-    log = simulate(
-        setup.plant,
-        setup.sensors,
-        setup.controller,
-        setup.reference,
-        setup.q0,
-        setup.qd0,
-        setup.duration,
-        setup.dt,
-        setup.substeps,
-        progress=progress,
-    )
+    use_fast = engine == "fast"
+    if engine == "auto":
+        from visforce.fast import supported  # noqa: PLC0415
+
+        use_fast = supported(setup) is None
+    if use_fast:
+        from visforce.fast import simulate_fast  # noqa: PLC0415
+
+        log = simulate_fast(setup)
+    else:
+        log = simulate(
+            setup.plant,
+            setup.sensors,
+            setup.controller,
+            setup.reference,
+            setup.q0,
+            setup.qd0,
+            setup.duration,
+            setup.dt,
+            setup.substeps,
+            progress=progress,
+        )
     tr = setup.truth
     log.data["theta_d_true"] = tr.theta_d
     log.data["theta_f_true"] = tr.theta_f
@@ -362,7 +393,10 @@ def run(scenario: Scenario, progress: ProgressCallback | None = None) -> tuple[R
     log.data["theta_ki_true"] = tr.theta_ki
     for name in ("ki", "md"):  # RBF weight vectors are long: their norms read at a glance
         log.data[f"theta_{name}_norm"] = np.linalg.norm(log.data[f"theta_{name}_hat"], axis=1)
-    V, rhs = lyapunov(log, setup)
+    if lyapunov_terms:
+        V, rhs = lyapunov(log, setup)
+    else:
+        V = rhs = np.full(len(log.t), np.nan)
     log.data["V"] = V
     log.data["V_rhs"] = rhs
     summary = summarize(log, setup)

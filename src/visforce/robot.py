@@ -141,6 +141,21 @@ class PlanarArm:
         cd = np.cos(phi[:, None] - phi[None, :])
         return np.einsum("abjk,jk->ab", self._W, cd) + self._Iterm
 
+    def mass_matrices(self, Q: ArrayLike) -> Array:
+        """M(q) at many configurations Q : (N, n) rad -> (N, n, n) (vectorised)."""
+        phi = np.cumsum(np.asarray(Q, float), axis=1)
+        cd = np.cos(phi[:, :, None] - phi[:, None, :])
+        return np.einsum("abjk,Njk->Nab", self._W, cd) + self._Iterm[None]
+
+    def jacobians(self, Q: ArrayLike) -> Array:
+        """J_m(q) at many configurations Q : (N, n) rad -> (N, 2, n) (vectorised)."""
+        phi = np.cumsum(np.asarray(Q, float), axis=1)
+        tx = -self.link_lengths * np.sin(phi)
+        ty = self.link_lengths * np.cos(phi)
+        sx = np.cumsum(tx[:, ::-1], axis=1)[:, ::-1]
+        sy = np.cumsum(ty[:, ::-1], axis=1)[:, ::-1]
+        return np.stack([sx, sy], axis=1)
+
     def mass_matrix_derivatives(self, q: ArrayLike) -> Array:
         """dM/dq : (n, n, n), element [c, a, b] = dM_ab / dq_c."""
         n = self.n

@@ -78,13 +78,18 @@ class RunLog:
         """True when the run reached its full duration."""
         return self.status == "completed"
 
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the arrays and the metadata to an ``.npz`` file atomically."""
+    def save(self, path: str | os.PathLike[str], compress: bool = False) -> None:
+        """Write the arrays and the metadata to an ``.npz`` file atomically.
+
+        Uncompressed by default: compressing a 10 s log (~5 MB) costs ~0.25 s, a quarter of a
+        whole ``visforce run``; ``compress=True`` trades that time for ~3x less disk.
+        """
         import io
 
         buf = io.BytesIO()
         meta = {"status": self.status, "message": self.message, **self.meta}
-        np.savez_compressed(buf, __meta__=np.array(json.dumps(meta)), **self.data)
+        save = np.savez_compressed if compress else np.savez
+        save(buf, __meta__=np.array(json.dumps(meta)), **self.data)
         atomic_write_bytes(path, buf.getvalue())
 
     @classmethod

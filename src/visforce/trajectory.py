@@ -31,6 +31,10 @@ class ForceProfile:
     def __call__(self, t: float) -> float:
         return self.mean + self.amplitude * math.sin(self.frequency * t)
 
+    def samples(self, t: Array) -> Array:
+        """lambda_d at many times : (N,) N (same arithmetic as a call, element by element)."""
+        return np.array([self(float(ti)) for ti in t])
+
 
 @dataclass(frozen=True)
 class LinearImagePath:
@@ -58,6 +62,13 @@ class LinearImagePath:
     def acceleration_at(self, t: float) -> Array:
         """xdd_d(t) : (2,) px/s^2."""
         return np.zeros(2)
+
+    def samples(self, t: Array) -> tuple[Array, Array, Array]:
+        """x_d, xd_d, xdd_d at many times t : (N,) s, each (N, 2)."""
+        t = np.asarray(t, float)
+        v = np.array(self.velocity, dtype=float)
+        x = np.column_stack([self.start[0] + v[0] * t, self.start[1] + v[1] * t])
+        return x, np.tile(v, (t.size, 1)), np.zeros((t.size, 2))
 
 
 @dataclass(frozen=True)
@@ -134,3 +145,12 @@ class SurfaceImagePath:
     def acceleration_at(self, t: float) -> Array:
         u = self.u_start + self.u_rate * t
         return np.array([0.0, float(self._d2(u)) * self.u_rate**2])
+
+    def samples(self, t: Array) -> tuple[Array, Array, Array]:
+        """x_d, xd_d, xdd_d at many times t : (N,) s, each (N, 2)."""
+        t = np.asarray(t, float)
+        u = self.u_start + self.u_rate * t
+        x = np.column_stack([u, self._spline(u)])
+        v = np.column_stack([np.full_like(u, self.u_rate), self._d1(u) * self.u_rate])
+        a = np.column_stack([np.zeros_like(u), self._d2(u) * self.u_rate**2])
+        return x, v, a

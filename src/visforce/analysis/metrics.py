@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.estimators.kinematics import StructuralImageJacobian
+
 if TYPE_CHECKING:
     from visforce.experiment import Setup
     from visforce.runlog import RunLog
@@ -78,11 +80,28 @@ def lyapunov(log: RunLog, setup: Setup) -> tuple[Array, Array]:
         - g.beta * g.gamma * log["dF"] ** 2
     )
     dth_ki = tr.theta_ki[None, :] - log["theta_ki_hat"]
-    for k in range(N):
-        q, qd, s = log["q"][k], log["qd"][k], log["s"][k]
-        V[k] += 0.5 * s @ arm.mass_matrix(q) @ s
-        y = kin.Y(q, qd) @ dth_ki[k]
-        rhs[k] -= s @ plant.friction_matrix(q) @ s + y @ K @ y
+    Q, Qd, S = log["q"], log["qd"], log["s"]
+    M = arm.mass_matrices(Q)
+    Jm = arm.jacobians(Q)
+    F = arm.joint_friction_matrix[None] + np.einsum(
+        "kai,ab,kbj->kij", Jm, plant.contact_friction, Jm
+    )
+    V += 0.5 * np.einsum("ki,kij,kj->k", S, M, S)
+    rhs -= np.einsum("ki,kij,kj->k", S, F, S)
+    if isinstance(kin, StructuralImageJacobian):
+        # Y_ki(q, qd) dtheta = J_hat(q; dtheta) qd, row by row (vectorised over samples)
+        n = arm.n
+        phi = np.cumsum(Q, axis=1)
+        w = np.cumsum(Qd, axis=1)
+        y = np.column_stack(
+            [
+                np.sum(-np.sin(phi) * w * dth_ki[:, :n], axis=1),
+                np.sum(np.cos(phi) * w * dth_ki[:, n:], axis=1),
+            ]
+        )
+    else:
+        y = np.array([kin.Y(q, qd) @ d for q, qd, d in zip(Q, Qd, dth_ki, strict=True)])
+    rhs -= np.einsum("ki,ij,kj->k", y, K, y)
     return V, rhs
 
 
