@@ -171,6 +171,47 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``visforce sweep``."""
+    from visforce.sweep import parse_vary, run_sweep  # noqa: PLC0415
+
+    if args.runs < 1:
+        print("visforce: error: --runs: must be an integer >= 1", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.workers < 1:
+        print("visforce: error: --workers: must be an integer >= 1", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        scenario = load_scenario(args.scenario, _overrides(args))
+        varies = [parse_vary(v) for v in args.vary or []]
+    except ScenarioError as exc:
+        print(f"visforce: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out else Path("out") / f"sweep-{scenario.name}"
+    t0 = time.perf_counter()
+    rows = run_sweep(
+        scenario,
+        args.runs,
+        varies,
+        out,
+        workers=args.workers,
+        progress=not args.quiet,
+        figures=not args.no_figures,
+    )
+    if not args.quiet:
+        done = sum(r["status"] == "completed" for r in rows)
+        img = [r["image_error_rms_px"] for r in rows if r["status"] == "completed"]
+        print(f"visforce sweep '{scenario.name}': {done}/{len(rows)} completed in "
+              f"{time.perf_counter() - t0:.1f} s")  # fmt: skip
+        if img:
+            q = np.percentile(img, [5, 50, 95])
+            print(
+                f"  image error RMS (completed) 5/50/95 %: {q[0]:.4g} / {q[1]:.4g} / {q[2]:.4g} px"
+            )
+        print(f"  table {out / 'sweep.csv'}, plots in {out / 'figures'}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``visforce`` command."""
     p = argparse.ArgumentParser(
@@ -216,6 +257,26 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-figures", action="store_true", help="skip the overlay figure")
     c.add_argument("--quiet", action="store_true", help="print nothing but errors")
     c.set_defaults(func=cmd_compare)
+    w = sub.add_parser(
+        "sweep",
+        help="many independent runs (noise seeds, varied keys); write sweep.csv and plots",
+    )
+    w.add_argument("scenario", help="a built-in scenario name or a path to a .toml file")
+    w.add_argument("--runs", type=int, required=True, help="number of runs")
+    w.add_argument(
+        "--vary",
+        action="append",
+        metavar="KEY=DIST",
+        help="vary a key per run: KEY=uniform(a,b) | normal(mean,std) | choice(v1,v2,...)",
+    )
+    w.add_argument("--set", action="append", metavar="KEY=VALUE", help="as for run")
+    w.add_argument("--out", metavar="DIR", help="output folder (default out/sweep-<name>)")
+    w.add_argument("--seed", type=int, help="root seed of the SeedSequence (sim.seed)")
+    w.add_argument("--duration", type=float, help="simulated seconds per run")
+    w.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    w.add_argument("--no-figures", action="store_true", help="skip the summary plots")
+    w.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    w.set_defaults(func=cmd_sweep)
     return p
 
 

@@ -405,10 +405,13 @@ def validate(tree: Mapping[str, Any]) -> Scenario:
     # lengths depend on robot.link_lengths: check it first
     order = ["robot.link_lengths"] + [k for k in SCHEMA if k != "robot.link_lengths"]
     checked: dict[str, Any] = {}
+    context = unflatten(flat)  # what sizes depend on (link count, model kinds, RBF counts)
     for key in order:
         if key not in flat:
             continue
-        checked[key] = _check_field(key, SCHEMA[key], flat[key], unflatten({**flat, **checked}))
+        checked[key] = _check_field(key, SCHEMA[key], flat[key], context)
+        if key == "robot.link_lengths":
+            context["robot"]["link_lengths"] = checked[key]
     values = unflatten(checked)
     counts = values["rbf"]["counts"]
     if any(c != int(c) for c in counts):

@@ -32,8 +32,8 @@ class ForceProfile:
         return self.mean + self.amplitude * math.sin(self.frequency * t)
 
     def samples(self, t: Array) -> Array:
-        """lambda_d at many times : (N,) N (same arithmetic as a call, element by element)."""
-        return np.array([self(float(ti)) for ti in t])
+        """lambda_d at many times : (N,) N (vectorised; equal to calls to within 1 ulp of sin)."""
+        return self.mean + self.amplitude * np.sin(self.frequency * np.asarray(t, float))
 
 
 @dataclass(frozen=True)
