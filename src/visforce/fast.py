@@ -70,15 +70,15 @@ def _cam_jac(cam, rx, ry):
 
 
 # --------------------------------------------------------------------------- plant
-@jit
+@nb.njit(cache=True, nogil=True, inline="always")
 def _accel(pl, skind, sp1, sp2, q1, q2, w1, w2, t1, t2):
     """pl = (l1, l2, a1, a2, a3, ga4, ga5, B00, B01, B10, B11, T00, T01, T10, T11, w)."""
     l1, l2, A1, A2, a3, ga4, ga5 = pl[0], pl[1], pl[2], pl[3], pl[4], pl[5], pl[6]
     B00, B01, B10, B11 = pl[7], pl[8], pl[9], pl[10]
     T00, T01, T10, T11, w = pl[11], pl[12], pl[13], pl[14], pl[15]
     c1, s1 = math.cos(q1), math.sin(q1)
-    c12, s12 = math.cos(q1 + q2), math.sin(q1 + q2)
     c2, s2 = math.cos(q2), math.sin(q2)
+    c12, s12 = c1 * c2 - s1 * s2, s1 * c2 + c1 * s2  # 4 trig calls instead of 6
     J00 = -l1 * s1 - l2 * s12
     J01 = -l2 * s12
     J10 = l1 * c1 + l2 * c12
@@ -154,7 +154,7 @@ def _mv(A, x0, x1):
     return A[0, 0] * x0 + A[0, 1] * x1, A[1, 0] * x0 + A[1, 1] * x1
 
 
-@jit
+@nb.njit(cache=True, nogil=True, inline="always")
 def controller_step(
     q,
     qd,
