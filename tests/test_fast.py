@@ -90,3 +90,27 @@ def test_fast_controller_step_equals_the_readable_controller():
     np.testing.assert_allclose(fast.theta_d, slow.theta_d, rtol=1e-10, atol=1e-15)
     np.testing.assert_allclose(fast.theta_ki, slow.theta_ki, rtol=1e-12)
     assert fast.dF == pytest.approx(slow.dF, rel=1e-12)
+
+
+def test_fast_controller_allocates_only_its_result():
+    """Per call, Python-level allocation is the returned (2,) array and nothing that stays."""
+    import tracemalloc
+
+    su = build(load_scenario("planar", ["noise.enabled=false"]))
+    fc = FastController(su.controller)
+    ref = su.reference(0.0)
+    args = (su.q0, np.zeros(2), np.array([520.0, 199.0]), np.zeros(2), 15.0, ref.x_d, ref.xd_d,
+            ref.xdd_d, ref.lam_d)  # fmt: skip
+    for _ in range(100):
+        fc.step(*args)
+    keep = []
+    tracemalloc.start()
+    start = tracemalloc.get_traced_memory()[0]
+    for _ in range(1000):
+        keep.append(fc.step(*args))
+    per_call = (tracemalloc.get_traced_memory()[0] - start) / 1000
+    tracemalloc.stop()
+    # a (2,) float64 array is ~128 bytes with its header, plus the list's 8-byte slot: that is
+    # all a call may leave behind (measured 137 bytes)
+    assert per_call < 160
+    assert all(k.shape == (2,) for k in keep)

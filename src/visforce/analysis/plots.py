@@ -521,8 +521,9 @@ def fig_compare(logs: Mapping[str, Mapping[str, Any]], title: str | None = None)
     """
     fig = _new_figure(title, nrows=2, sharex=True)
     top, bottom = _axes(fig)
+    late_peak = 0.0
     for name, log in logs.items():
-        t = _series(log, "t")
+        t = _scalar_series(log, "t")
         x, xd = _series(log, "x"), _series(log, "x_d")
         lam, lam_d = _scalar_series(log, "lam"), _scalar_series(log, "lam_d")
         if t is None or x is None or xd is None or lam is None or lam_d is None or t.size == 0:
@@ -530,8 +531,14 @@ def fig_compare(logs: Mapping[str, Mapping[str, Any]], title: str | None = None)
         e = np.hypot(*(x - xd).T)
         top.semilogy(t, np.maximum(e, 1e-6), label=name, linewidth=1.1)
         bottom.plot(t, lam - lam_d, label=name, linewidth=0.9)
+        late = np.abs(lam - lam_d)[(t >= 0.1) & np.isfinite(lam)]
+        if late.size:
+            late_peak = max(late_peak, float(late.max()))
     top.set_title("image error |x - x_d| (true)", fontsize="medium")
-    bottom.set_title(r"force error $\lambda - \lambda_d$ (true)", fontsize="medium")
+    bottom.set_title(r"force error $\lambda - \lambda_d$ (true; y range of t >= 0.1 s)",
+                     fontsize="medium")  # fmt: skip
+    if 0.0 < late_peak < 1e6:  # the start-up transient (lambda_0 = 0) would flatten the rest
+        bottom.set_ylim(-1.2 * late_peak, 1.2 * late_peak)
     _finish(top, None, "image error [px]", ncol=2)
     _finish(bottom, "t [s]", "force error [N]", ncol=2)
     return fig
