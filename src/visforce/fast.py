@@ -29,7 +29,7 @@ STATUS = {0: "completed", 1: "diverged", 2: "diverged", 3: "feature_lost"}
 _VEL = {"filtered": 0, "difference": 1, "true": 2}
 _QRDD = {"directional": 0, "difference": 1, "none": 2}
 
-jit = nb.njit(cache=True, fastmath=False, nogil=True)
+jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
 
 # --------------------------------------------------------------------------- geometry
@@ -70,7 +70,7 @@ def _cam_jac(cam, rx, ry):
 
 
 # --------------------------------------------------------------------------- plant
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _accel(pl, skind, sp1, sp2, q1, q2, w1, w2, t1, t2):
     """pl = (l1, l2, a1, a2, a3, ga4, ga5, B00, B01, B10, B11, T00, T01, T10, T11, w)."""
     l1, l2, A1, A2, a3, ga4, ga5 = pl[0], pl[1], pl[2], pl[3], pl[4], pl[5], pl[6]
@@ -154,7 +154,7 @@ def _mv(A, x0, x1):
     return A[0, 0] * x0 + A[0, 1] * x1, A[1, 0] * x0 + A[1, 1] * x1
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def controller_step(
     q,
     qd,
