@@ -114,3 +114,11 @@ def test_fast_controller_allocates_only_its_result():
     # all a call may leave behind (measured 137 bytes)
     assert per_call < 160
     assert all(k.shape == (2,) for k in keep)
+
+
+@pytest.mark.parametrize("safeguard", ["projection", "sigma", "deadzone"])
+def test_safeguards_match_readable(safeguard):
+    sc = load_scenario("planar", ["sim.duration=1", f"adaptation.safeguard={safeguard}",
+                                  "adaptation.radius_f=0.001", "adaptation.deadzone_px=5",
+                                  "noise.force_bias=2.0"])  # fmt: skip
+    _assert_same(_readable(sc), simulate_fast(build(sc)), 1e-9)

@@ -24,6 +24,7 @@ from visforce.scenario import ScenarioError, builtin_scenarios, load_scenario
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_STOPPED = 3
+EXIT_INTERRUPTED = 130
 
 
 class _Progress:
@@ -92,6 +93,8 @@ def print_summary(summary: dict[str, Any], out: Path) -> None:
         print(f"  {name:<{w}}  {_fmt(val):>12} {unit}")
     if summary.get("message"):
         print(f"  {summary['message']}")
+    for w in summary.get("warnings", []):
+        print(f"  warning: {w['monitor']} from t = {w['t']:.4f} s: {w['message']}")
     print(f"  outputs in {out}")
 
 
@@ -124,6 +127,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         save_figures(log.data, out / "figures")
     if not args.quiet:
         print_summary(summary, out)
+    if log.status == "interrupted":
+        return EXIT_INTERRUPTED
     return EXIT_OK if log.completed else EXIT_STOPPED
 
 

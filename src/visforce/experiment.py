@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.analysis import monitors
 from visforce.analysis.metrics import lyapunov, summarize
+from visforce.analysis.monitors import unreachable_time
 from visforce.camera import Camera
 from visforce.control.baselines import (
     ArimotoController,
@@ -160,6 +162,7 @@ def build(scenario: Scenario) -> Setup:
         dt,
         image_sigma=noise["image_sigma"] if noise["enabled"] else 0.0,
         force_sigma=noise["force_sigma"] if noise["enabled"] else 0.0,
+        force_bias=noise["force_bias"],
         rng=rng,
         image_velocity=v["sensors"]["image_velocity"],
         image_velocity_cutoff=v["sensors"]["image_velocity_cutoff"],
@@ -219,6 +222,12 @@ def build(scenario: Scenario) -> Setup:
         adapt=c["adapt"],
         gravity=v["robot"]["gravity"],
         rotation_safeguard_deg=c["rotation_safeguard_deg"],
+        jacobian_inverse=c["jacobian_inverse"],
+        dls_damping=c["dls_damping"],
+        safeguard=v["adaptation"]["safeguard"],
+        sigma=v["adaptation"]["sigma"],
+        deadzone_px=v["adaptation"]["deadzone_px"],
+        radii=tuple(v["adaptation"][f"radius_{g}"] for g in ("d", "f", "md", "ki")),
     )
     if c["kind"] == "cheah2010":
         controller = Cheah2010Controller(gains, estimates, dt, options)
@@ -364,6 +373,12 @@ def run(
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}")
     setup = build(scenario)
+    duration = setup.duration
+    unreachable = None
+    if scenario.get("monitors.unreachable") != "off":
+        unreachable = unreachable_time(setup)
+        if unreachable is not None and scenario.get("monitors.unreachable") == "stop":
+            duration = max(unreachable[0], setup.dt)  # simulate up to the first infeasible time
     use_fast = engine == "fast"
     if engine == "auto":
         from visforce.fast import supported  # noqa: PLC0415
@@ -372,7 +387,7 @@ def run(
     if use_fast:
         from visforce.fast import simulate_fast  # noqa: PLC0415
 
-        log = simulate_fast(setup)
+        log = simulate_fast(setup, duration=duration)
     else:
         log = simulate(
             setup.plant,
@@ -381,11 +396,18 @@ def run(
             setup.reference,
             setup.q0,
             setup.qd0,
-            setup.duration,
+            duration,
             setup.dt,
             setup.substeps,
             progress=progress,
         )
+    warnings = monitors.apply(log, setup)
+    if unreachable is not None:
+        if scenario.get("monitors.unreachable") == "stop" and log.completed:
+            log.status, log.message = "unreachable", unreachable[1]
+        else:
+            warnings.insert(0, {"monitor": "unreachable", "t": unreachable[0],
+                                "message": unreachable[1]})  # fmt: skip
     tr = setup.truth
     log.data["theta_d_true"] = tr.theta_d
     log.data["theta_f_true"] = tr.theta_f
@@ -400,4 +422,6 @@ def run(
     log.data["V"] = V
     log.data["V_rhs"] = rhs
     summary = summarize(log, setup)
+    summary["complete"] = log.completed
+    summary["warnings"] = warnings
     return log, summary

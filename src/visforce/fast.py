@@ -28,6 +28,7 @@ Array = NDArray[np.float64]
 STATUS = {0: "completed", 1: "diverged", 2: "diverged", 3: "feature_lost"}
 _VEL = {"filtered": 0, "difference": 1, "true": 2}
 _QRDD = {"directional": 0, "difference": 1, "none": 2}
+_SAFEGUARD = {"none": 0, "projection": 1, "sigma": 2, "deadzone": 3}
 
 jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -150,6 +151,18 @@ def _rk4(pl, skind, sp1, sp2, q1, q2, w1, w2, t1, t2, dt, sub):
 
 # --------------------------------------------------------------------------- controller
 @jit
+def _project_ball(theta, centre, radius):
+    """In place: theta onto the ball |theta - centre| <= radius."""
+    n2 = 0.0
+    for i in range(theta.size):
+        n2 += (theta[i] - centre[i]) ** 2
+    n = math.sqrt(n2)
+    if n > radius:
+        for i in range(theta.size):
+            theta[i] = centre[i] + (theta[i] - centre[i]) * (radius / n)
+
+
+@jit
 def _mv(A, x0, x1):
     return A[0, 0] * x0 + A[0, 1] * x1, A[1, 0] * x0 + A[1, 1] * x1
 
@@ -173,6 +186,8 @@ def controller_step(
     L_md,
     lhat,
     sh,
+    sg,
+    th0,
     th_ki,
     th_f,
     th_md,
@@ -187,13 +202,17 @@ def controller_step(
     gp = (alpha, beta, gamma, dt, rotation (0 paper, 1 identity), qr_ddot (0 directional,
     1 difference, 2 none), adapt (0/1), gravity, guard_cos (-2: off)); sh = (kind, p1, p2) of the
     estimated surface; cs = (dF, prev Rd x, y, prev qr_dot 1, 2, has_prev) is updated; tau (2,)
-    and diag = (s1, s2, R_angle) are written; work (>= 36,) is scratch space.
+    and diag = (s1, s2, R_angle) are written; work (>= 36,) is scratch space. sg = (safeguard
+    (0 none, 1 projection, 2 sigma, 3 dead-zone), sigma, dead-zone px, radius d, f, md, ki) and
+    th0 = the initial estimates (ki 4, f 2, md 4, d 10) define the update-law safeguards.
     """
     alpha, beta, gamma, dt = gp[0], gp[1], gp[2], gp[3]
     rot_identity = gp[4] == 1.0
     qrdd = int(gp[5])
     adapt = gp[6] != 0.0
     grav = gp[7]
+    sgc = int(sg[0])
+    sig = sg[1] if sgc == 2 else 0.0
     guard_cos = gp[8]
     q1, q2 = q[0], q[1]
     w1, w12 = qd[0], qd[0] + qd[1]
@@ -225,6 +244,8 @@ def controller_step(
     dxd0, dxd1 = xdot[0] - xd_d[0], xdot[1] - xd_d[1]
     dlam = lam - lam_d
     dF = cs[0]
+    if sgc == 3 and math.hypot(dx0, dx1) < sg[2]:
+        adapt = False  # dead-zone
     v0, v1 = xd_d[0] - alpha * dx0, xd_d[1] - alpha * dx1
     e0 = Jh00 * qd[0] + Jh01 * qd[1] - xd_d[0] + alpha * dx0
     e1 = Jh10 * qd[0] + Jh11 * qd[1] - xd_d[1] + alpha * dx1
@@ -268,7 +289,7 @@ def controller_step(
         g0 = Yf00 * sv0
         g1 = Yf01 * sv0 + Yf11 * sv1
         for i in range(2):
-            tf[i] = (L_f[i, 0] * g0 + L_f[i, 1] * g1) * lam
+            tf[i] = (L_f[i, 0] * g0 + L_f[i, 1] * g1) * lam - sig * (th_f[i] - th0[4 + i])
         u = work[10:14]
         u[0] = -s1 * sv0
         u[1] = -s12 * sv0 - s12 * sv1
@@ -278,7 +299,7 @@ def controller_step(
             acc = 0.0
             for j in range(4):
                 acc += L_md[i, j] * u[j]
-            tmd[i] = acc * lam
+            tmd[i] = acc * lam - sig * (th_md[i] - th0[6 + i])
         k0, k1 = _mv(K, dxd0 + alpha * dx0, dxd1 + alpha * dx1)
         u[0] = Yki00 * k0
         u[1] = Yki01 * k0
@@ -288,7 +309,7 @@ def controller_step(
             acc = 0.0
             for j in range(4):
                 acc += L_ki[i, j] * u[j]
-            tki[i] = 2.0 * acc
+            tki[i] = 2.0 * acc - sig * (th_ki[i] - th0[i])
     # 7. qr_ddot
     if qrdd == 0:
         if cs[5] != 0.0:
@@ -378,12 +399,17 @@ def controller_step(
             acc = 0.0
             for j in range(10):
                 acc += L_d[i, j] * (Y[j] * sv0 + Y[10 + j] * sv1)
-            th_d[i] -= dt * acc
+            th_d[i] -= dt * (acc + sig * (th_d[i] - th0[10 + i]))
         for i in range(2):
             th_f[i] += dt * tf[i]
         for i in range(4):
             th_md[i] += dt * tmd[i]
             th_ki[i] += dt * tki[i]
+        if sgc == 1:
+            _project_ball(th_d, th0[10:20], sg[3])
+            _project_ball(th_f, th0[4:6], sg[4])
+            _project_ball(th_md, th0[6:10], sg[5])
+            _project_ball(th_ki, th0[0:4], sg[6])
     cs[0] = dF + dt * dlam
 
 
@@ -392,7 +418,7 @@ def controller_step(
 def _loop(
     N, dt, sub, pl, skind, sp1, sp2, cam, vel_mode, a_vel, a_err,
     img_noise, f_noise, ref_x, ref_v, ref_a, ref_l, q0, qd0,
-    gp, K, L_ki, L_d, L_f, L_md, lhat, sh, th_ki, th_f, th_md, th_d,
+    gp, K, L_ki, L_d, L_f, L_md, lhat, sh, sg, th0, th_ki, th_f, th_md, th_d,
     out_q, out_qd, out_x, out_xm, out_xdot, out_xdm, out_lam, out_lm, out_tau,
     out_dF, out_s, out_R, out_psi, out_thd, out_thf, out_thmd, out_thki,
 ):  # fmt: skip
@@ -460,7 +486,8 @@ def _loop(
         out_dF[k] = cs[0]
         controller_step(
             q, qd, xm, xdm, lm, ref_x[k], ref_v[k], ref_a[k], ref_l[k],
-            gp, K, L_ki, L_d, L_f, L_md, lhat, sh, th_ki, th_f, th_md, th_d, cs, tau, diag, work,
+            gp, K, L_ki, L_d, L_f, L_md, lhat, sh, sg, th0, th_ki, th_f, th_md, th_d, cs, tau,
+            diag, work,
         )  # fmt: skip
         out_q[k, 0], out_q[k, 1] = q[0], q[1]
         out_qd[k, 0], out_qd[k, 1] = qd[0], qd[1]
@@ -508,6 +535,8 @@ def supported(setup) -> str | None:
         return "the fast path uses the structural image Jacobian (not RBF or camera models)"
     if not isinstance(c.normal_model, StructuralNormalError):
         return "the fast path uses the structural Y_md (not an RBF network)"
+    if c.options.jacobian_inverse != "exact":
+        return "the fast path uses the exact J_hat inverse (not damped least squares)"
     for s in (setup.plant.surface, c.estimates.surface):
         if not isinstance(s, PlaneSurface | SineSurface):
             return f"the fast path knows planes and sines, not {type(s).__name__}"
@@ -568,11 +597,16 @@ def controller_params(c) -> tuple:
     )
     sh = np.array(_surface_code(c.estimates.surface), dtype=float)
     mats = tuple(np.ascontiguousarray(m, dtype=float) for m in (g.K, g.L_ki, g.L_d, g.L_f, g.L_md))
-    return gp, *mats, np.asarray(c.estimates.link_lengths, float), sh
+    sg = np.array([float(_SAFEGUARD[o.safeguard]), o.sigma, o.deadzone_px, *o.radii])
+    e = c.estimates
+    th0 = np.concatenate([e.theta_ki, e.theta_f, e.theta_md, e.theta_d]).astype(float)
+    return gp, *mats, np.asarray(e.link_lengths, float), sh, sg, th0
 
 
-def simulate_fast(setup):
+def simulate_fast(setup, duration: float | None = None):
     """Run a built setup through the compiled loop; returns a RunLog like :func:`simulate`.
+
+    ``duration`` (s) defaults to the setup's.
 
     Raises
     ------
@@ -587,7 +621,7 @@ def simulate_fast(setup):
     c = setup.controller
     c.reset()
     sens = setup.sensors
-    N = int(round(setup.duration / setup.dt))
+    N = int(round((setup.duration if duration is None else duration) / setup.dt))
     dt = setup.dt
     t = np.arange(N) * dt
     ref_x, ref_v, ref_a = setup.reference.path.samples(t)
@@ -601,6 +635,8 @@ def simulate_fast(setup):
         img = sens.image_sigma * z[:, :2]
     if sens.force_sigma > 0:
         fn = sens.force_sigma * z[:, -1]
+    if sens.force_bias:
+        fn = fn + sens.force_bias  # lam + noise + bias, as Sensors.measure adds them
     skind, sp1, sp2 = _surface_code(setup.plant.surface)
     th = [np.array(a, dtype=float) for a in (c.theta_ki, c.theta_f, c.theta_md, c.theta_d)]
     out = {
@@ -701,10 +737,10 @@ class FastController:
     def step(self, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d) -> Array:
         """tau : (2,) N m for one sample (arguments as in Measurement and Reference)."""
         tau = np.empty(2)
-        gp, K, L_ki, L_d, L_f, L_md, lhat, sh = self._p
+        gp, K, L_ki, L_d, L_f, L_md, lhat, sh, sg, th0 = self._p
         controller_step(
             q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, gp, K, L_ki, L_d, L_f, L_md, lhat, sh,
-            self.theta_ki, self.theta_f, self.theta_md, self.theta_d, self.cs, tau, self.diag,
-            self._work,
+            sg, th0, self.theta_ki, self.theta_f, self.theta_md, self.theta_d, self.cs, tau,
+            self.diag, self._work,
         )  # fmt: skip
         return tau

@@ -16,19 +16,53 @@ Array = NDArray[np.float64]
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and a rename."""
+    """Write ``data`` to ``path`` so that no reader ever sees a partial file.
+
+    On Linux the bytes go to an anonymous file (``O_TMPFILE``) in the target folder, which is
+    linked under a temporary name only once complete and then renamed over ``path``: a process
+    killed mid-write (even by SIGKILL) leaves nothing behind, neither a half-written file nor a
+    stray temporary. Elsewhere a named temporary file is written, synced and renamed.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
+    flag = getattr(os, "O_TMPFILE", 0)
+    fd = -1
+    if flag:
+        try:
+            fd = os.open(path.parent, flag | os.O_WRONLY, 0o644)
+        except OSError:  # the file system does not support it
+            fd = -1
+    if fd >= 0:
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+                if tmp.exists():
+                    tmp.unlink()
+                # a dst_dir_fd makes CPython call linkat(..., AT_SYMLINK_FOLLOW), which is what
+                # gives the anonymous file a name (plain link() refuses the /proc magic link)
+                dfd = os.open(path.parent, os.O_RDONLY)
+                try:
+                    os.link(f"/proc/self/fd/{fh.fileno()}", tmp.name, dst_dir_fd=dfd)
+                finally:
+                    os.close(dfd)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        return
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        os.replace(name, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        if os.path.exists(name):
+            os.unlink(name)
         raise
 
 

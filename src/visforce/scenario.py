@@ -124,6 +124,8 @@ def _nonneg(kind: str = "float", unit: str = "", doc: str = "", **kw: Any) -> Fi
     return Field(kind, unit, doc, low=0.0, **kw)
 
 
+MONITOR_MODES = ("stop", "warn", "off")
+
 SCHEMA: dict[str, Field] = {
     "name": Field("str_free", doc="scenario name"),
     "description": Field("str_free", doc="one line describing the scenario"),
@@ -154,6 +156,7 @@ SCHEMA: dict[str, Field] = {
     "camera.principal_point": Field("vector", "px", length=2),
     "camera.axis_point": Field("vector", "m", length=2),
     "camera.tilt_deg": Field("float", "deg", low=-80.0, high=80.0),
+    "camera.image_size": Field("vector", "px", "sensor width, height", low=1, length=2),
     "task.image_start": Field("vector", "px", "x_d(0)", length=2),
     "task.image_velocity": Field("vector", "px/s", "dx_d/dt", length=2),
     "task.image_path": Field("str", doc="x_d(t) shape", choices=("line", "surface")),
@@ -192,6 +195,7 @@ SCHEMA: dict[str, Field] = {
     "noise.enabled": Field("bool"),
     "noise.image_sigma": _nonneg(unit="px"),
     "noise.force_sigma": _nonneg(unit="N"),
+    "noise.force_bias": Field("float", "N", "constant offset of the force sensor (a fault)"),
     "sensors.image_velocity": Field("str", choices=("filtered", "difference", "true")),
     "sensors.image_velocity_cutoff": _pos(unit="Hz"),
     "sensors.image_error_cutoff": _nonneg(unit="Hz", doc="low-pass of x_meas - x_d; 0 = off"),
@@ -206,6 +210,35 @@ SCHEMA: dict[str, Field] = {
     "baseline.force_integral": _nonneg(unit="1/s", doc="baselines: force-integral gain"),
     "baseline.kp": _pos(unit="1/s^2", doc="hybrid-known: position gain"),
     "baseline.kv": _pos(unit="1/s", doc="hybrid-known: velocity gain"),
+    "controller.jacobian_inverse": Field(
+        "str",
+        doc="J_hat^{-1} in (23): exact, or damped least squares (Remark 2)",
+        choices=("exact", "dls"),
+    ),
+    "controller.dls_damping": _pos(unit="px/rad", doc="damping mu of (J^T J + mu^2 I)^-1 J^T"),
+    "adaptation.safeguard": Field(
+        "str", doc="off by default", choices=("none", "projection", "sigma", "deadzone")
+    ),
+    "adaptation.radius_d": _pos(doc="projection: max |theta_d - theta_d(0)|"),
+    "adaptation.radius_f": _pos(unit="m", doc="projection: max |theta_f - theta_f(0)|"),
+    "adaptation.radius_md": _pos(unit="m", doc="projection: max |theta_md - theta_md(0)|"),
+    "adaptation.radius_ki": _pos(unit="px", doc="projection: max |theta_ki - theta_ki(0)|"),
+    "adaptation.sigma": _pos(unit="1/s", doc="sigma-modification leakage toward theta(0)"),
+    "adaptation.deadzone_px": _nonneg(unit="px", doc="dead-zone: no adaptation while |dx| < it"),
+    "monitors.diverged": Field("str", choices=MONITOR_MODES),
+    "monitors.diverged_qd_max": _pos(unit="rad/s", doc="diverged beyond this joint speed"),
+    "monitors.diverged_tau_max": _pos(unit="N m", doc="diverged beyond this torque"),
+    "monitors.contact_lost": Field("str", choices=MONITOR_MODES),
+    "monitors.contact_lambda_min": Field("float", "N", "contact lost below this force"),
+    "monitors.contact_lost_time": _nonneg(unit="s", doc="for longer than this"),
+    "monitors.singular": Field("str", choices=MONITOR_MODES),
+    "monitors.singular_image_min": _nonneg(unit="px/rad", doc="min singular value of J_hat"),
+    "monitors.singular_task_min": _nonneg(unit="m/rad", doc="min singular value of J_m_hat"),
+    "monitors.feature_lost": Field("str", choices=MONITOR_MODES),
+    "monitors.unreachable": Field("str", choices=MONITOR_MODES),
+    "monitors.rotation_singular": Field("str", choices=MONITOR_MODES),
+    "monitors.rotation_jump_deg": Field("float", "deg", "flip: angle change per sample", 0, 180),
+    "monitors.rotation_max_deg": Field("float", "deg", "R d_hat this far from d_hat", 0, 180),
     "controller.rotation_safeguard_deg": Field(
         "float", "deg", "R = I when R d_hat is beyond this angle from d_hat; 0 = off", 0.0, 90.0
     ),
@@ -439,6 +472,13 @@ def _check_consistency(v: Mapping[str, Any]) -> None:
         raise ScenarioError("task.image_start", "has no point of the robot plane") from None
     if not np.all(np.isfinite(r0)) or cam.lens_distance(r0) <= 0:
         raise ScenarioError("task.image_start", "is not in front of the camera")
+    W, H = v["camera"]["image_size"]
+    u0, v0 = v["task"]["image_start"]
+    if not (0.0 <= u0 <= W and 0.0 <= v0 <= H):
+        raise ScenarioError(
+            "task.image_start",
+            f"({u0:g}, {v0:g}) px is outside the {W:g} x {H:g} image (camera.image_size)",
+        )
     reach = sum(v["robot"]["link_lengths"])
     if math.hypot(*r0) > reach or (
         n == 2

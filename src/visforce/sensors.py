@@ -60,6 +60,8 @@ class Sensors:
         Standard deviation of the image noise per coordinate (0: none).
     force_sigma : float, N
         Standard deviation of the force noise (0: none).
+    force_bias : float, N
+        A constant offset of the force sensor (a fault; 0: none).
     rng : numpy.random.Generator
     image_velocity : {"filtered", "difference", "true"}
     image_velocity_cutoff : float, Hz
@@ -72,6 +74,7 @@ class Sensors:
     dt: float
     image_sigma: float = 0.0
     force_sigma: float = 0.0
+    force_bias: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     image_velocity: str = "filtered"
     image_velocity_cutoff: float = 20.0
@@ -134,6 +137,7 @@ class Sensors:
             )
             x = x_d + self._err_f
         lam_m = lam + self.force_sigma * self.rng.standard_normal() if self.force_sigma else lam
+        lam_m = lam_m + self.force_bias if self.force_bias else lam_m
         mode = self.image_velocity
         if mode == "true":
             xdot = xdot_true.copy()

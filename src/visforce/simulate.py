@@ -105,8 +105,28 @@ def _simulate(
     q = np.array(q0, dtype=float)
     qd = np.array(qd0, dtype=float)
     tau_prev = np.zeros(n)
-    status, message = "completed", ""
     every = max(1, N // 100)
+    done = [0]  # rows completely logged, kept current by _steps
+    try:
+        k_done, status, message = _steps(
+            plant, sensors, c, reference, q, qd, tau_prev, kernel, N, dt, substeps, log,
+            progress, every, duration, done,
+        )  # fmt: skip
+    except KeyboardInterrupt:  # Ctrl-C: keep what the run has, marked incomplete
+        k_done = done[0]
+        status, message = "interrupted", f"t = {k_done * dt:.4f} s: interrupted (Ctrl-C)"
+    if progress is not None:
+        progress(k_done * dt, duration)
+    data = {k: v[:k_done] for k, v in log.items()}
+    return RunLog(data, status=status, message=message, meta={"dt": dt, "substeps": substeps})
+
+
+def _steps(
+    plant, sensors, c, reference, q, qd, tau_prev, kernel, N, dt, substeps, log, progress,
+    every, duration, done,
+):  # fmt: skip
+    """The loop body of :func:`simulate`; returns (samples logged, status, message)."""
+    status, message = "completed", ""
     k_done = 0
     for k in range(N):
         t = k * dt
@@ -144,6 +164,7 @@ def _simulate(
         log["R_angle"][k] = c.R_angle
         log["psi_dist"][k] = plant.constraint_violation(q)
         k_done = k + 1
+        done[0] = k_done
         if not (np.all(np.isfinite(tau)) and math.isfinite(lam)):
             status, message = "diverged", f"t = {t:.4f} s: non-finite torque or contact force"
             break
@@ -159,10 +180,7 @@ def _simulate(
             break
         if progress is not None and k % every == 0:
             progress(t, duration)
-    if progress is not None:
-        progress(k_done * dt, duration)
-    data = {k: v[:k_done] for k, v in log.items()}
-    return RunLog(data, status=status, message=message, meta={"dt": dt, "substeps": substeps})
+    return k_done, status, message
 
 
 @functools.wraps(_simulate)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import pathlib
-import tempfile
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -459,17 +458,14 @@ _FIGURES: Sequence[tuple[str, Any]] = (
 
 
 def _save_atomic(fig: Figure, path: pathlib.Path, dpi: int) -> None:
-    """Write ``fig`` as PNG to ``path`` via a temporary file and :func:`os.replace`."""
-    with tempfile.NamedTemporaryFile(
-        dir=path.parent, prefix=f".{path.stem}.", suffix=".png", delete=False
-    ) as fh:
-        tmp = pathlib.Path(fh.name)
-    try:
-        fig.savefig(tmp, dpi=dpi, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write ``fig`` as PNG to ``path`` atomically (``runlog.atomic_write_bytes``)."""
+    import io
+
+    from visforce.runlog import atomic_write_bytes  # noqa: PLC0415
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png")
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def save_figures(

@@ -45,6 +45,7 @@ Array = NDArray[np.float64]
 
 ROTATIONS = ("paper", "identity")
 QR_DDOT_METHODS = ("directional", "difference", "none")
+SAFEGUARDS = ("none", "projection", "sigma", "deadzone")
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,15 @@ class ControllerOptions:
         False freezes every estimate (the same law with fixed estimates).
     gravity : float, m/s^2
         The gravity the dynamic regressor assumes (along -y).
+    jacobian_inverse : {"exact", "dls"}
+        J_hat^{-1} in (19)/(23), or the damped least-squares inverse
+        ``(J^T J + mu^2 I)^{-1} J^T`` of Remark 2 (``dls_damping`` = mu, px/rad).
+    safeguard : {"none", "projection", "sigma", "deadzone"}
+        Robustness modifications of the update laws (32)-(35), off by default (the paper's law):
+        projection of each estimate onto the ball ``|theta - theta(0)| <= radius`` (``radii``
+        for d, f, md, ki); sigma-modification ``theta' += -sigma (theta - theta(0))``; or a
+        dead-zone (no adaptation while ``|x - x_d| < deadzone_px``). Each gives up part of the
+        Lyapunov argument (46) in exchange for bounded estimates under disturbances.
     rotation_safeguard_deg : float, deg
         0 (off, the paper's law). Otherwise R = I whenever R d_hat would be more than this angle
         from d_hat: a guard against the flip of R near ``s_bar || d_hat`` (SPEC section 7). Where
@@ -100,12 +110,22 @@ class ControllerOptions:
     adapt: bool = True
     gravity: float = 0.0
     rotation_safeguard_deg: float = 0.0
+    jacobian_inverse: str = "exact"
+    dls_damping: float = 1.0
+    safeguard: str = "none"
+    sigma: float = 0.1
+    deadzone_px: float = 1.0
+    radii: tuple[float, float, float, float] = (100.0, 0.2, 0.5, 300.0)
 
     def __post_init__(self) -> None:
         if self.rotation not in ROTATIONS:
             raise ValueError(f"rotation must be one of {ROTATIONS}, got {self.rotation!r}")
         if self.qr_ddot not in QR_DDOT_METHODS:
             raise ValueError(f"qr_ddot must be one of {QR_DDOT_METHODS}, got {self.qr_ddot!r}")
+        if self.safeguard not in SAFEGUARDS:
+            raise ValueError(f"safeguard must be one of {SAFEGUARDS}, got {self.safeguard!r}")
+        if self.jacobian_inverse not in ("exact", "dls"):
+            raise ValueError("jacobian_inverse must be 'exact' or 'dls'")
 
 
 @dataclass(frozen=True)
@@ -223,7 +243,11 @@ class Cheah2010Controller:
         im = self.image_model
         Jh = im.jacobian(q, self.theta_ki)
         Jmh = kin.task_jacobian(q, self.theta_f)
-        Jh_inv = np.linalg.inv(Jh)
+        if self.options.jacobian_inverse == "dls":
+            mu = self.options.dls_damping
+            Jh_inv = np.linalg.solve(Jh.T @ Jh + mu * mu * np.eye(Jh.shape[1]), Jh.T)
+        else:
+            Jh_inv = np.linalg.inv(Jh)
         Jmh_inv = np.linalg.inv(Jmh)
         JI = Jh @ Jmh_inv
         # d_hat at r_hat = h(q; l_hat)
@@ -250,11 +274,19 @@ class Cheah2010Controller:
         Y_f = kin.Y_f(q, d_hat)
         Y_md = self.normal_model.Y(q)
         Y_ki = im.Y(q, qd)
-        adapt = self.options.adapt
+        o = self.options
+        adapt = o.adapt and not (
+            o.safeguard == "deadzone" and math.hypot(dx[0], dx[1]) < o.deadzone_px
+        )
+        est0 = self.estimates
         if adapt:
             th_f_dot = g.L_f @ (Y_f.T @ s) * lam
             th_md_dot = g.L_md @ (Y_md.T @ s) * lam
             th_ki_dot = 2.0 * (g.L_ki @ (Y_ki.T @ (K @ (dx_dot + alpha * dx))))
+            if o.safeguard == "sigma":
+                th_f_dot = th_f_dot - o.sigma * (self.theta_f - est0.theta_f)
+                th_md_dot = th_md_dot - o.sigma * (self.theta_md - est0.theta_md)
+                th_ki_dot = th_ki_dot - o.sigma * (self.theta_ki - est0.theta_ki)
         # 7. qr_ddot
         method = self.options.qr_ddot
         if method == "directional":
@@ -293,12 +325,27 @@ class Cheah2010Controller:
         self._prev_qr_dot = qr_dot
         # 9. updates, explicit Euler after tau
         if adapt:
-            self.theta_d = self.theta_d - dt * (g.L_d @ (Y_d.T @ s))
+            th_d_dot = -(g.L_d @ (Y_d.T @ s))
+            if o.safeguard == "sigma":
+                th_d_dot = th_d_dot - o.sigma * (self.theta_d - est0.theta_d)
+            self.theta_d = self.theta_d + dt * th_d_dot
             self.theta_f = self.theta_f + dt * th_f_dot
             self.theta_md = self.theta_md + dt * th_md_dot
             self.theta_ki = self.theta_ki + dt * th_ki_dot
+            if o.safeguard == "projection":
+                self.theta_d = _project_ball(self.theta_d, est0.theta_d, o.radii[0])
+                self.theta_f = _project_ball(self.theta_f, est0.theta_f, o.radii[1])
+                self.theta_md = _project_ball(self.theta_md, est0.theta_md, o.radii[2])
+                self.theta_ki = _project_ball(self.theta_ki, est0.theta_ki, o.radii[3])
         self.dF = dF + dt * dlam
         return tau
+
+
+def _project_ball(theta: Array, centre: Array, radius: float) -> Array:
+    """The point of the ball ``|theta - centre| <= radius`` closest to theta."""
+    d = theta - centre
+    n = float(np.linalg.norm(d))
+    return theta if n <= radius else centre + d * (radius / n)
 
 
 def as_gain_matrix(value: ArrayLike, size: int) -> Array:

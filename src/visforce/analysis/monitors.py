@@ -1,0 +1,203 @@
+"""Run monitors: named statuses for runs that break what the simulation or the theory promises.
+
+Each monitor is ``"stop"``, ``"warn"`` or ``"off"`` (keys ``monitors.*``):
+
+- ``diverged``: joint speed or torque beyond set bounds (a non-finite state or torque always stops
+  the loop itself with this status);
+- ``contact_lost``: lambda below ``contact_lambda_min`` for longer than ``contact_lost_time``
+  (a one-sided surface cannot pull: the rigid bilateral model is no longer valid);
+- ``singular``: the smallest singular value of J_hat (px/rad) or of J_m_hat (m/rad) below its
+  threshold (the inverses of (19) and (23) blow up);
+- ``feature_lost``: the true image leaves ``camera.image_size`` (behind the camera stops the loop);
+- ``unreachable``: the desired path leaves the workspace - checked before the run, from the path
+  alone; with ``"stop"`` the run is simulated only up to the first infeasible time;
+- ``rotation_singular``: R d_hat flips (its angle changes by more than ``rotation_jump_deg``
+  between consecutive samples) or lies more than ``rotation_max_deg`` from d_hat (SPEC 7).
+
+The monitors are evaluated on the log, which is causal: truncating a finished log at the first
+sample that trips a "stop" monitor gives exactly the log of a run stopped there, for both engines.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from visforce.experiment import Setup
+    from visforce.runlog import RunLog
+
+Array = NDArray[np.float64]
+
+
+def _first(mask: Array) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
+
+
+def _sigma_min_2x2(J: Array) -> Array:
+    """Smallest singular value of each (2, 2) matrix in J : (N, 2, 2)."""
+    F = np.einsum("kij,kij->k", J, J)
+    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+    disc = np.sqrt(np.maximum(F * F - 4.0 * det * det, 0.0))
+    return np.sqrt(np.maximum(0.5 * (F - disc), 0.0))
+
+
+def _structural_jacobians(Q: Array, theta: Array) -> Array:
+    """J(q; theta) of the planar 2-link structural form for many samples : (N, 2, 2)."""
+    p1 = Q[:, 0]
+    p12 = Q[:, 0] + Q[:, 1]
+    s1, c1, s12, c12 = np.sin(p1), np.cos(p1), np.sin(p12), np.cos(p12)
+    J = np.empty((Q.shape[0], 2, 2))
+    J[:, 0, 0] = -theta[:, 0] * s1 - theta[:, 1] * s12
+    J[:, 0, 1] = -theta[:, 1] * s12
+    J[:, 1, 0] = theta[:, 2] * c1 + theta[:, 3] * c12
+    J[:, 1, 1] = theta[:, 3] * c12
+    return J
+
+
+def trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
+    """For each active monitor that trips: (first sample index, reason)."""
+    from visforce.estimators.kinematics import StructuralImageJacobian  # noqa: PLC0415
+
+    m = setup.scenario.values["monitors"]
+    out: dict[str, tuple[int, str]] = {}
+    N = len(log.t)
+    if N == 0:
+        return out
+    if m["diverged"] != "off":
+        qd_max = np.max(np.abs(log["qd"]), axis=1)
+        tau_max = np.max(np.abs(log["tau"]), axis=1)
+        k = _first((qd_max > m["diverged_qd_max"]) | (tau_max > m["diverged_tau_max"]))
+        if k is not None:
+            out["diverged"] = (
+                k,
+                f"|qd| = {qd_max[k]:.4g} rad/s, |tau| = {tau_max[k]:.4g} N m beyond the bounds "
+                f"({m['diverged_qd_max']:g} rad/s, {m['diverged_tau_max']:g} N m)",
+            )
+    if m["contact_lost"] != "off":
+        low = log["lam"] < m["contact_lambda_min"]
+        need = max(1, int(math.ceil(m["contact_lost_time"] / setup.dt - 1e-9)))
+        run = 0
+        for k in np.flatnonzero(low) if low.any() else []:
+            run = run + 1 if k > 0 and low[k - 1] else 1
+            if run >= need:
+                out["contact_lost"] = (
+                    int(k),
+                    f"lambda < {m['contact_lambda_min']:g} N for {run * setup.dt:.3g} s "
+                    f"(lambda = {log['lam'][k]:.4g} N): the surface would have to pull",
+                )
+                break
+    if m["singular"] != "off":
+        c = setup.controller
+        Q = log["q"]
+        bad = np.zeros(N, dtype=bool)
+        why = np.empty(N, dtype=object)
+        if log["theta_ki_hat"].shape[1] and isinstance(
+            getattr(c, "image_model", None), StructuralImageJacobian
+        ):
+            s_img = _sigma_min_2x2(_structural_jacobians(Q, log["theta_ki_hat"]))
+            b = s_img < m["singular_image_min"]
+            why[b] = [f"sigma_min(J_hat) = {v:.4g} px/rad" for v in s_img[b]]
+            bad |= b
+        elif getattr(c, "image_model", None) is not None:
+            th = log["theta_ki_hat"]
+            s_img = np.array(
+                [
+                    np.linalg.svd(c.image_model.jacobian(q, th[k]), compute_uv=False)[-1]
+                    for k, q in enumerate(Q)
+                ]
+            )
+            b = s_img < m["singular_image_min"]
+            why[b] = [f"sigma_min(J_hat) = {v:.4g} px/rad" for v in s_img[b]]
+            bad |= b
+        tf = log["theta_f_hat"]
+        th_f = np.column_stack([tf[:, 0], tf[:, 1], tf[:, 0], tf[:, 1]])
+        s_task = _sigma_min_2x2(_structural_jacobians(Q, th_f))
+        b = s_task < m["singular_task_min"]
+        why[b & ~bad] = [f"sigma_min(J_m_hat) = {v:.4g} m/rad" for v in s_task[b & ~bad]]
+        bad |= b
+        k = _first(bad)
+        if k is not None:
+            out["singular"] = (k, f"{why[k]} below its threshold")
+    if m["feature_lost"] != "off":
+        W, H = setup.scenario.values["camera"]["image_size"]
+        x = log["x"]
+        k = _first((x[:, 0] < 0) | (x[:, 0] > W) | (x[:, 1] < 0) | (x[:, 1] > H))
+        if k is not None:
+            out["feature_lost"] = (
+                k,
+                f"the feature at ({x[k, 0]:.1f}, {x[k, 1]:.1f}) px left the {W:g} x {H:g} image",
+            )
+    if m["rotation_singular"] != "off":
+        a = log["R_angle"]
+        jump = np.zeros(N)
+        jump[1:] = np.abs(np.angle(np.exp(1j * np.diff(a))))
+        big = np.abs(a)
+        k = _first(
+            (jump > math.radians(m["rotation_jump_deg"]))
+            | (big > math.radians(m["rotation_max_deg"]))
+        )
+        if k is not None:
+            out["rotation_singular"] = (
+                k,
+                f"R d_hat at {math.degrees(a[k]):.1f} deg from d_hat "
+                f"(changed {math.degrees(jump[k]):.1f} deg in one sample)",
+            )
+    return out
+
+
+def unreachable_time(setup: Setup) -> tuple[float, str] | None:
+    """The first control instant at which the desired path leaves the workspace, if any.
+
+    The path is back-projected through the true camera; a point is infeasible when it is behind
+    the lens or outside the annulus ``|l1 - l2| <= |r| <= l1 + l2`` the arm can reach.
+    """
+    N = int(round(setup.duration / setup.dt))
+    t = np.arange(N) * setup.dt
+    x_d, _, _ = setup.reference.path.samples(t)
+    cam = setup.camera
+    with np.errstate(all="ignore"):
+        r = cam.back_project(x_d.T)
+        den = cam.lens_distance(r)
+    l1, l2 = setup.plant.arm.link_lengths
+    rho = np.hypot(r[0], r[1])
+    bad = ~np.isfinite(rho) | (den <= 0) | (rho > l1 + l2) | (rho < abs(l1 - l2))
+    k = _first(bad)
+    if k is None:
+        return None
+    return float(t[k]), (
+        f"the desired path leaves the workspace at t = {t[k]:.3f} s "
+        f"(x_d = ({x_d[k, 0]:.1f}, {x_d[k, 1]:.1f}) px -> |r| = {rho[k]:.4f} m, "
+        f"reach {abs(l1 - l2):.3f}..{l1 + l2:.3f} m)"
+    )
+
+
+def apply(log: RunLog, setup: Setup) -> list[dict[str, Any]]:
+    """Stop the log at the first "stop" monitor that trips; return every other trip as a warning.
+
+    A stopped log is truncated after the tripping sample and its status and message are set. A
+    run the loop already stopped (non-finite state, feature behind the camera) is relabelled only
+    when a monitor tripped strictly earlier.
+    """
+    modes = setup.scenario.values["monitors"]
+    found = trips(log, setup)
+    stops = [(k, name, why) for name, (k, why) in found.items() if modes[name] == "stop"]
+    if stops:
+        k, name, why = min(stops)
+        if log.status == "completed" or k < len(log.t) - 1:
+            n_rows = len(log.t)
+            for key, v in list(log.data.items()):
+                if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n_rows:
+                    log.data[key] = v[: k + 1]
+            log.status = name
+            log.message = f"t = {log.t[-1]:.4f} s: {why}"
+    end = len(log.t) - 1
+    return [
+        {"monitor": name, "t": float(k * setup.dt), "message": why}
+        for name, (k, why) in sorted(found.items(), key=lambda kv: kv[1][0])
+        if k <= end and name != log.status
+    ]
