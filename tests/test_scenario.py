@@ -96,6 +96,17 @@ BAD = [
     ("gains.Kp=1", "gains.Kp"),  # unknown
     ("gain.K=1", "gain.K"),  # misspelt section
     ("sim=1", "sim"),
+    ("camera.image_size=[500.0, 1024.0]", "task.image_start"),  # the start is off the sensor
+    ("camera.image_size=[0.0, 1024.0]", "camera.image_size"),
+    ("monitors.contact_lost=maybe", "monitors.contact_lost"),
+    ("monitors.rotation_jump_deg=200", "monitors.rotation_jump_deg"),
+    ("adaptation.safeguard=clip", "adaptation.safeguard"),
+    ("adaptation.radius_ki=0", "adaptation.radius_ki"),
+    ("controller.kind=pid", "controller.kind"),
+    ("controller.jacobian_inverse=pinv", "controller.jacobian_inverse"),
+    ("baseline.K_s=-20", "baseline.K_s"),
+    ("noise.force_bias=nan", "noise.force_bias"),
+    ("rbf.counts=[8.5, 5]", "rbf.counts"),
 ]
 
 
@@ -107,7 +118,7 @@ def test_bad_value_refused_with_key(override, key):
     assert f"'{key}'" in str(info.value)
 
 
-@pytest.mark.parametrize("override, key", BAD[::5])
+@pytest.mark.parametrize("override, key", BAD)
 def test_cli_refuses_with_exit_2(override, key, capsys, tmp_path):
     rc = main(["run", "planar", "--set", override, "--out", str(tmp_path), "--no-figures"])
     err = capsys.readouterr().err

@@ -85,3 +85,12 @@ def test_bad_vary_refused(text, capsys):
         parse_vary(text)
     assert main(["sweep", "planar", "--runs", "2", "--vary", text]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_workers_do_not_change_the_table(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    common = ["sweep", "planar", "--runs", "3", "--duration", "0.3", "--quiet", "--no-figures",
+              "--vary", "gains.alpha=uniform(0.2, 2.0)"]  # fmt: skip
+    assert main([*common, "--out", str(a), "--workers", "1"]) == 0
+    assert main([*common, "--out", str(b), "--workers", "2"]) == 0
+    assert (a / "sweep.csv").read_text() == (b / "sweep.csv").read_text()

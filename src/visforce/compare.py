@@ -165,6 +165,7 @@ def markdown_table(rows: list[dict[str, Any]], sc: Scenario) -> str:
     lines = []
     for r in rows:
         status = r["status"] if not r.get("message") else f"{r['status']} ({r['message']})"
+        status = status.replace("|", "\\|")  # a message may hold |tau|: keep the table whole
         lines.append(
             f"| {r['name']} | {status} | {_f(r['image_error_rms_px'])} "
             f"| {_f(r['image_error_max_px'])} | {_f(r['force_error_rms_N'])} "
