@@ -95,9 +95,7 @@ def main() -> None:
         cmd = [str(BIN), "run", "planar", "--no-figures", "--quiet", "--out", d]
         subprocess.run(cmd, check=True)  # warm the compile cache
         whole = _process(cmd, 5)
-        rcmd = cmd + ["--set", "sim.duration=10"]
         print(f"2. visforce run planar --no-figures, whole process: {whole:.2f} s (goal <= 1.0 s)")
-        del rcmd
 
     # 3. sweep
     if not args.skip_sweep:

@@ -10,9 +10,9 @@ reference path is sampled at every control instant before the loop (vectorised),
 works. What it does not cover (RBF or camera models, baselines, n != 2) falls back to the
 readable loop (:func:`supported` says why).
 
-Why compiled: measured on the 2-core development machine, the readable loop costs ~1 ms per
-control step (small-array NumPy dominates), plain-float Python ~70 us for the plant alone, while
-the whole compiled step is about 2 us. Compilation is cached on disk (``cache=True``).
+Why compiled: measured on the 2-core development machine, the readable loop costs 0.4-0.7 ms per
+control step (small-array NumPy dominates) and plain-float Python ~70 us for the plant alone, while
+the whole compiled step takes about 1.3 us. Compilation is cached on disk (``cache=True``).
 """
 
 from __future__ import annotations

@@ -16,7 +16,6 @@ import csv
 import io
 import json
 import math
-import os
 import re
 import sys
 import time
@@ -235,8 +234,3 @@ def _counts(rows: list[dict[str, Any]]) -> dict[str, int]:
     for r in rows:
         c[r["status"]] = c.get(r["status"], 0) + 1
     return c
-
-
-def default_workers() -> int:
-    """One worker per core (this machine: a second process adds ~30 % throughput)."""
-    return max(1, os.cpu_count() or 1)

@@ -94,35 +94,29 @@ def trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
     if m["singular"] != "off":
         c = setup.controller
         Q = log["q"]
-        bad = np.zeros(N, dtype=bool)
-        why = np.empty(N, dtype=object)
-        if log["theta_ki_hat"].shape[1] and isinstance(
-            getattr(c, "image_model", None), StructuralImageJacobian
-        ):
-            s_img = _sigma_min_2x2(_structural_jacobians(Q, log["theta_ki_hat"]))
-            b = s_img < m["singular_image_min"]
-            why[b] = [f"sigma_min(J_hat) = {v:.4g} px/rad" for v in s_img[b]]
-            bad |= b
-        elif getattr(c, "image_model", None) is not None:
-            th = log["theta_ki_hat"]
-            s_img = np.array(
-                [
-                    np.linalg.svd(c.image_model.jacobian(q, th[k]), compute_uv=False)[-1]
-                    for k, q in enumerate(Q)
-                ]
-            )
-            b = s_img < m["singular_image_min"]
-            why[b] = [f"sigma_min(J_hat) = {v:.4g} px/rad" for v in s_img[b]]
-            bad |= b
+        th_ki = log["theta_ki_hat"]
+        model = getattr(c, "image_model", None)
+        if th_ki.shape[1] == 0 or model is None:  # no estimated image Jacobian (baselines)
+            s_img = np.full(N, np.inf)
+        elif isinstance(model, StructuralImageJacobian):
+            s_img = _sigma_min_2x2(_structural_jacobians(Q, th_ki))
+        else:
+            J = np.array([model.jacobian(q, th) for q, th in zip(Q, th_ki, strict=True)])
+            s_img = _sigma_min_2x2(J)
         tf = log["theta_f_hat"]
-        th_f = np.column_stack([tf[:, 0], tf[:, 1], tf[:, 0], tf[:, 1]])
-        s_task = _sigma_min_2x2(_structural_jacobians(Q, th_f))
-        b = s_task < m["singular_task_min"]
-        why[b & ~bad] = [f"sigma_min(J_m_hat) = {v:.4g} m/rad" for v in s_task[b & ~bad]]
-        bad |= b
-        k = _first(bad)
+        s_task = _sigma_min_2x2(
+            _structural_jacobians(Q, np.column_stack([tf[:, 0], tf[:, 1], tf[:, 0], tf[:, 1]]))
+        )
+        bad_img = s_img < m["singular_image_min"]
+        bad_task = s_task < m["singular_task_min"]
+        k = _first(bad_img | bad_task)
         if k is not None:
-            out["singular"] = (k, f"{why[k]} below its threshold")
+            what = (
+                f"sigma_min(J_hat) = {s_img[k]:.4g} px/rad"
+                if bad_img[k]
+                else f"sigma_min(J_m_hat) = {s_task[k]:.4g} m/rad"
+            )
+            out["singular"] = (k, f"{what} below its threshold")
     if m["feature_lost"] != "off":
         W, H = setup.scenario.values["camera"]["image_size"]
         x = log["x"]
