@@ -112,7 +112,11 @@ def test_ctrl_c_saves_the_partial_log_marked_interrupted(tmp_path):
          "--no-figures"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True,
     )  # fmt: skip
-    time.sleep(4.0)
+    # wait until the loop reports progress (it does after ~2 s of simulating), then interrupt
+    deadline = time.monotonic() + 120
+    for line in p.stdout:
+        if line.startswith("curve [") or time.monotonic() > deadline:
+            break
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=60)
     assert p.returncode == 130
