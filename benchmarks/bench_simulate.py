@@ -2,7 +2,8 @@
 
 Prints, in one run, the figures of issue 5 and their ratio to the readable implementation:
 
-1. one 10 s ``planar`` run, simulation only: the compiled loop, the readable loop, and the
+1. one 10 s ``planar`` run, simulation only: the compiled loop (in its chunks, reporting
+   progress, beside one compiled call over all samples), the readable loop, and the
    compiled floor (the plant alone: the same RK4 and contact solve, constant torque, no sensors,
    controller or logging - the part no implementation can skip);
 2. ``visforce run planar --no-figures``, whole process (import, compile-cache load, run, analysis,
@@ -29,7 +30,14 @@ import numpy as np
 
 from visforce.control.base import Measurement
 from visforce.experiment import build
-from visforce.fast import FastController, _plant_tuple, _rk4, _surface_code, simulate_fast
+from visforce.fast import (
+    CHUNK_S,
+    FastController,
+    _plant_tuple,
+    _rk4,
+    _surface_code,
+    simulate_fast,
+)
 from visforce.scenario import load_scenario
 from visforce.simulate import simulate
 
@@ -71,7 +79,8 @@ def main() -> None:
 
     # 1. simulation only
     simulate_fast(build(sc))  # compile / load the cache
-    fast = _median_time(lambda: simulate_fast(build(sc)), 7)
+    fast = _median_time(lambda: simulate_fast(build(sc), progress=lambda t, d: None), 7)
+    one_call = _median_time(lambda: simulate_fast(build(sc), chunk=10**9), 7)
     su = build(sc)
     t = time.perf_counter()
     simulate(su.plant, su.sensors, su.controller, su.reference, su.q0, su.qd0, su.duration,
@@ -86,6 +95,8 @@ def main() -> None:
     floor = _median_time(lambda: _plant_floor(*args_floor), 7)
     print(f"1. one 10 s run, simulation only: fast {fast * 1e3:.1f} ms "
           f"({su.duration / fast:.0f}x real time; goal <= 20 ms)")  # fmt: skip
+    print(f"   (in chunks of {CHUNK_S:g} s with a progress callback; one compiled call: "
+          f"{one_call * 1e3:.1f} ms)")  # fmt: skip
     print(f"   readable {readable:.2f} s -> fast is {readable / fast:.0f}x faster")
     print(f"   compiled floor (plant alone) {floor * 1e3:.1f} ms -> fast / floor = "
           f"{fast / floor:.2f} (goal <= 3)")  # fmt: skip

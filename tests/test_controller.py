@@ -66,6 +66,7 @@ def test_controller_never_reads_the_truth():
             "camera.depth=0.66",  # the same image of the start point, another lens
             "surface.gamma_s=0.1",
             "surface.c=-0.5399",
+            "task.path_check=off",  # the straight path leaves this plane: only step 0 matters
         ]
     )
     np.testing.assert_array_equal(tau_a, tau_b)

@@ -63,10 +63,16 @@ def test_paper_scenarios_still_complete_and_warn():
 
 
 def test_the_loop_stops_on_non_finite_state_and_keeps_the_partial_log():
-    log, s = run(load_scenario("curve", ["monitors.diverged=off"]))  # diverges near 9.4 s
-    assert s["status"] == "diverged" and "non-finite" in s["message"]
-    assert 9.0 < s["t_end"] < 9.6
-    assert np.all(np.isfinite(log["q"])) and np.all(np.isfinite(log["tau"][:-1]))
+    # an image gain 3e6 times the paper's: the state overflows within a few samples; with every
+    # bound-based monitor off, only the loop's own non-finite check can stop it
+    off = ["monitors.diverged=off", "monitors.surface_pulls=off", "monitors.contact_lost=off",
+           "monitors.singular=off", "monitors.feature_lost=off"]  # fmt: skip
+    for engine in ("readable", "fast"):
+        log, s = run(load_scenario("planar", ["gains.K=1e3", "noise.enabled=false", *off]),
+                     engine=engine)  # fmt: skip
+        assert s["status"] == "diverged" and "non-finite" in s["message"], s["message"]
+        assert 0 < s["t_end"] < 0.1
+        assert np.all(np.isfinite(log["q"])) and np.all(np.isfinite(log["tau"][:-1]))
 
 
 def test_warn_mode_lets_the_run_complete():
@@ -92,7 +98,9 @@ def test_sigkill_leaves_no_corrupt_or_half_written_file(tmp_path):
         p.send_signal(signal.SIGKILL)
         p.wait()
         names = sorted(os.listdir(out)) if out.exists() else []
-        assert all(not n.startswith(".") for n in names), names  # no stray temporary
+        # no stray temporary: the only dot files are the folder's manifest and lock (outdir.py)
+        assert all(not n.startswith(".") or n in (".visforce.json", ".visforce.lock")
+                   for n in names), names  # fmt: skip
         if "summary.json" in names:
             json.loads((out / "summary.json").read_text())
         if "log.npz" in names:

@@ -1,7 +1,20 @@
-"""Command-line interface: ``visforce run SCENARIO [--set key=value ...]``.
+"""Command-line interface: ``visforce run|compare|sweep SCENARIO [--set key=value ...]``.
 
-Exit codes: 0 the run completed; 2 the scenario or the command line was refused before the run;
-3 the run started but stopped early (its status names why; outputs are still written).
+Exit codes (every command):
+
+- 0: done. For ``compare`` and ``sweep``: at least one run ``completed`` (the others' statuses are
+  in the table);
+- 1: a bug (an unexpected exception): one line ``visforce: internal error: ...``; rerun with
+  ``VISFORCE_DEBUG=1`` for the traceback, and please report it;
+- 2: refused before any work: a bad scenario key, a bad option (``--runs`` outside 1..10**7,
+  ``--workers`` outside 1..the CPU count, a bad ``--controllers`` list), argparse usage errors,
+  or an ``--out`` folder that cannot be used (see :mod:`visforce.outdir`: not a folder, not
+  writable, in use by another command, or holding another command's or foreign files without
+  ``--force``);
+- 3: ``run``: the run stopped early with a named status (outputs written; when and why in
+  ``summary.json``); ``compare``/``sweep``: every run failed (none ``completed``);
+- 130: interrupted (Ctrl-C or SIGTERM): what was done is written, marked ``interrupted``. This
+  wins over 3.
 """
 
 from __future__ import annotations
@@ -9,15 +22,19 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import sys
 import time
+import traceback
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from visforce import __version__
+from visforce import cli_support as cs
+from visforce.outdir import OutDir, OutDirError, default_out
 from visforce.runlog import atomic_write_text
 from visforce.scenario import ScenarioError, builtin_scenarios, load_scenario
 
@@ -27,40 +44,7 @@ EXIT_STOPPED = 3
 EXIT_INTERRUPTED = 130
 
 
-class _Progress:
-    """A one-line progress indicator on stderr for runs that take more than ~2 s."""
-
-    def __init__(self, label: str, enabled: bool = True) -> None:
-        self.label = label
-        self.enabled = enabled
-        self.start = time.perf_counter()
-        self.shown = False
-        self.last = 0.0
-        self.tty = sys.stderr.isatty()
-
-    def __call__(self, t: float, duration: float) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        elapsed = now - self.start
-        if elapsed < 2.0 and t < duration:
-            return
-        if not self.shown and t >= duration:
-            return  # finished quickly: nothing to show
-        min_gap = 0.2 if self.tty else 2.0
-        if now - self.last < min_gap and t < duration:
-            return
-        self.last = now
-        frac = min(1.0, t / duration) if duration > 0 else 1.0
-        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        msg = f"\r{self.label} [{bar}] {100 * frac:5.1f}%  t = {t:6.2f} / {duration:.2f} s"
-        msg += f"  elapsed {elapsed:5.1f} s  eta {eta:4.1f} s"
-        sys.stderr.write(msg if self.tty else msg[1:] + "\n")
-        sys.stderr.flush()
-        self.shown = True
-        if t >= duration and self.tty:
-            sys.stderr.write("\n")
+_Progress = cs.Progress  # the run's progress line (moved to cli_support)
 
 
 def _fmt(v: Any) -> str:
@@ -72,15 +56,30 @@ def _fmt(v: Any) -> str:
 
 
 def print_summary(summary: dict[str, Any], out: Path) -> None:
-    """The terminal's short summary table."""
+    """The terminal's short summary table (a settling time of None reads "never")."""
+
+    def settled(label: str, key: str) -> tuple[str, Any, str]:
+        if key in summary and summary[key] is None:
+            return (label, "never", "")
+        return (label, summary.get(key), "s")
+
+    longest = summary.get("lambda_negative_longest_s")
+    neg_unit = f"(longest {_fmt(longest)} s)" if longest else ""
+    img_settle = f"image settling (band {_fmt(summary.get('image_band_px'))} px)"
+    frc_settle = f"force settling (band {_fmt(summary.get('force_band_N'))} N)"
     rows = [
         ("status", summary["status"], ""),
         ("t_end", summary["t_end"], "s"),
         ("image error RMS (last half)", summary["image_error_rms_px"], "px"),
         ("image error max (last half)", summary["image_error_max_px"], "px"),
+        ("image error final", summary.get("image_error_final_px"), "px"),
+        settled(img_settle, "image_settling_time_s"),
         ("force error RMS (t >= 1 s)", summary["force_error_rms_N"], "N"),
         ("force error max (t >= 1 s)", summary["force_error_max_N"], "N"),
+        ("force error final", summary.get("force_error_final_N"), "N"),
+        settled(frc_settle, "force_settling_time_s"),
         ("lambda min (t >= 0.1 s)", summary["lambda_min_N"], "N"),
+        ("lambda < 0 (fraction of samples)", summary.get("lambda_negative_fraction"), neg_unit),
         ("constraint violation max", summary["constraint_violation_max_m"], "m"),
         ("peak |tau|", summary["torque_max_Nm"], "N m"),
         ("peak |R angle|", summary["R_angle_max_deg"], "deg"),
@@ -98,6 +97,27 @@ def print_summary(summary: dict[str, Any], out: Path) -> None:
     print(f"  outputs in {out}")
 
 
+def _versions() -> dict[str, str]:
+    return {"visforce": __version__, "python": platform.python_version(), "numpy": np.__version__}
+
+
+def _open_out(args: argparse.Namespace, command: str, name: str) -> OutDir:
+    """The checked, locked ``--out`` folder of a command (raises OutDirError: exit 2)."""
+    out = Path(args.out) if args.out else default_out(command, name)
+    od = OutDir(out, command, force=args.force, argv=sys.argv[1:]).open()
+    od.warn()  # foreign files kept: said even with --quiet
+    return od
+
+
+def _save_run_figures(data: dict, folder: Path, quiet: bool, scenario: Any = None) -> None:
+    """``save_figures`` with a ``figures n/N written`` line on stderr when it takes > 2 s."""
+    from visforce.analysis import plots  # noqa: PLC0415
+
+    total = len(getattr(plots, "_FIGURES", ())) or None
+    with cs.FileProgress("figures", folder, total, enabled=not quiet):
+        plots.save_figures(data, folder, scenario=scenario)  # image border, noise caveat
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``visforce run``."""
     try:
@@ -107,29 +127,70 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from visforce.experiment import run  # noqa: PLC0415 (keep --help fast)
 
-    out = Path(args.out) if args.out else Path("out") / scenario.name
-    out.mkdir(parents=True, exist_ok=True)
-    progress = _Progress(f"{scenario.name}", enabled=not args.quiet)
-    t0 = time.perf_counter()
-    log, summary = run(scenario, progress=progress)
-    summary["wall_time_s"] = time.perf_counter() - t0
-    summary["versions"] = {
-        "visforce": __version__,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-    }
-    log.save(out / "log.npz")
-    atomic_write_text(out / "scenario.toml", scenario.to_toml())
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    if not args.no_figures and len(log.t) > 0:
-        from visforce.analysis.plots import save_figures  # noqa: PLC0415
+    with _open_out(args, "run", scenario.name) as od:
+        out = od.path
+        bar = _Progress(f"{scenario.name}", enabled=not args.quiet)
+        phase = cs.Phase(scenario.name, enabled=not args.quiet)
+        phase.quiet = lambda: phase.text == "simulating" and bar.shown  # the bar speaks
 
-        save_figures(log.data, out / "figures")
-    if not args.quiet:
-        print_summary(summary, out)
-    if log.status == "interrupted":
-        return EXIT_INTERRUPTED
-    return EXIT_OK if log.completed else EXIT_STOPPED
+        def progress(t: float, duration: float) -> None:
+            bar(t, duration)
+            if t >= duration:
+                phase.set("analysing the run (monitors, metrics, Lyapunov terms)")
+
+        t0 = time.perf_counter()
+        try:
+            phase.__enter__()
+            phase.set("simulating")
+            log, summary = run(scenario, progress=progress)
+        except KeyboardInterrupt:  # escaped the engine: no log to keep, but say so
+            phase.__exit__()
+            cs.mark_interrupted()
+            od.claim("scenario.toml", "summary.json")
+            summary = {
+                "scenario": scenario.name,
+                "status": "interrupted",
+                "message": "interrupted (Ctrl-C or SIGTERM) before the engine returned its "
+                "log; no log kept",
+                "complete": False,
+                "interrupted": True,
+                "samples": 0,
+                "t_end": None,
+                "wall_time_s": time.perf_counter() - t0,
+                "versions": _versions(),
+            }
+            atomic_write_text(out / "scenario.toml", scenario.to_toml())
+            atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+            od.status = "interrupted"
+            print(f"visforce: interrupted; summary in {out}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        interrupted = cs.interrupted() or log.status == "interrupted"
+        summary["interrupted"] = interrupted
+        summary["wall_time_s"] = time.perf_counter() - t0
+        summary["versions"] = _versions()
+        od.claim("log.npz", "scenario.toml", "summary.json")  # data first, the summary last
+        phase.set(f"writing log.npz ({len(log.t)} samples)")
+        try:
+            log.save(out / "log.npz")
+            atomic_write_text(out / "scenario.toml", scenario.to_toml())
+            atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+        finally:
+            phase.__exit__()  # the figures have their own progress
+        if not args.no_figures and len(log.t) > 0 and not interrupted:
+            od.claim("figures/*.png")
+            _save_run_figures(log.data, out / "figures", args.quiet, scenario)
+        if getattr(args, "animate", False) and len(log.t) > 0 and not interrupted:
+            from visforce.analysis.animation import save_animation  # noqa: PLC0415
+
+            od.claim("figures/animation.gif")
+            save_animation(log.data, scenario, out / "figures" / "animation.gif")
+        if not args.quiet:
+            print_summary(summary, out)
+        if interrupted:  # 130 wins over a stop status
+            od.status = "interrupted"
+            return EXIT_INTERRUPTED
+        od.status = "completed" if log.completed else "stopped"
+        return EXIT_OK if log.completed else EXIT_STOPPED
 
 
 def _overrides(args: argparse.Namespace) -> list[str]:
@@ -145,76 +206,122 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """``visforce compare``."""
     from visforce.compare import CONTROLLERS, run_compare  # noqa: PLC0415
 
-    names = [c.strip() for c in args.controllers.split(",")] if args.controllers else None
-    names = names or list(CONTROLLERS)
-    unknown = [c for c in names if c not in CONTROLLERS]
-    if unknown:
-        print(
-            f"visforce: error: --controllers: unknown {', '.join(unknown)}; "
-            f"known: {', '.join(CONTROLLERS)}",
-            file=sys.stderr,
-        )
+    names, why = cs.parse_controllers(args.controllers, CONTROLLERS)
+    if why:
+        print(f"visforce: error: {why}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         scenario = load_scenario(args.scenario, _overrides(args))
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    out = Path(args.out) if args.out else Path("out") / f"compare-{scenario.name}"
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    with _open_out(args, "compare", scenario.name) as od:
+        out = od.path
+        t0 = time.perf_counter()
 
-    def on_start(name: str, i: int, n: int) -> None:
+        def on_start(name: str, i: int, n: int) -> None:
+            if not args.quiet:
+                el = time.perf_counter() - t0
+                print(f"[{i + 1}/{n}] {name} (elapsed {el:.1f} s)", file=sys.stderr, flush=True)
+
+        rows = run_compare(
+            scenario, names, out, figures=not args.no_figures, on_start=on_start, claim=od.claim
+        )
         if not args.quiet:
-            el = time.perf_counter() - t0
-            print(f"[{i + 1}/{n}] {name} (elapsed {el:.1f} s)", file=sys.stderr, flush=True)
-
-    run_compare(scenario, names, out, figures=not args.no_figures, on_start=on_start)
-    if not args.quiet:
-        print((out / "compare.md").read_text(), end="")
-        print(f"outputs in {out}")
-    return EXIT_OK
+            print((out / "compare.md").read_text(), end="")
+            print(f"outputs in {out}")
+        if cs.interrupted() or any(r["status"] == "interrupted" for r in rows):
+            od.status = "interrupted"
+            print("visforce: interrupted; the finished controllers are written", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        ok = any(r["status"] == "completed" for r in rows)
+        od.status = "completed" if ok else "stopped"
+        return EXIT_OK if ok else EXIT_STOPPED
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``visforce sweep``."""
-    from visforce.sweep import parse_vary, run_sweep  # noqa: PLC0415
+    from visforce.sweep import run_sweep  # noqa: PLC0415
+    from visforce.sweepplan import check_design, grid_points, parse_grid, parse_vary  # noqa: PLC0415
 
-    if args.runs < 1:
-        print("visforce: error: --runs: must be an integer >= 1", file=sys.stderr)
+    if args.runs is None and not args.grid:
+        print("visforce: error: --runs: required without --grid", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if args.workers < 1:
-        print("visforce: error: --workers: must be an integer >= 1", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    runs = 1 if args.runs is None else args.runs
+    for why in (cs.check_runs(runs), cs.check_workers(args.workers)):
+        if why:
+            print(f"visforce: error: {why}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     try:
-        scenario = load_scenario(args.scenario, _overrides(args))
         varies = [parse_vary(v) for v in args.vary or []]
+        grids = [parse_grid(g) for g in args.grid or []]
+        check_design(varies, grids)
+        total_why = cs.check_runs(runs * grid_points(grids))
+        scenario = load_scenario(args.scenario, _overrides(args))
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    out = Path(args.out) if args.out else Path("out") / f"sweep-{scenario.name}"
-    t0 = time.perf_counter()
-    rows = run_sweep(
-        scenario,
-        args.runs,
-        varies,
-        out,
-        workers=args.workers,
-        progress=not args.quiet,
-        figures=not args.no_figures,
-    )
-    if not args.quiet:
-        done = sum(r["status"] == "completed" for r in rows)
-        img = [r["image_error_rms_px"] for r in rows if r["status"] == "completed"]
-        print(f"visforce sweep '{scenario.name}': {done}/{len(rows)} completed in "
-              f"{time.perf_counter() - t0:.1f} s")  # fmt: skip
-        if img:
-            q = np.percentile(img, [5, 50, 95])
-            print(
-                f"  image error RMS (completed) 5/50/95 %: {q[0]:.4g} / {q[1]:.4g} / {q[2]:.4g} px"
+    if total_why:
+        print(f"visforce: error: --grid x --runs gives too many runs: {total_why}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    with _open_out(args, "sweep", scenario.name) as od:
+        out = od.path
+        t0 = time.perf_counter()
+        try:
+            rows = run_sweep(
+                scenario,
+                runs,
+                varies,
+                out,
+                workers=args.workers,
+                progress=not args.quiet,
+                figures=not args.no_figures,
+                claim=od.claim,
+                grids=grids,
             )
-        print(f"  table {out / 'sweep.csv'}, plots in {out / 'figures'}")
-    return EXIT_OK
+        except KeyboardInterrupt:
+            cs.mark_interrupted()
+            od.status = "interrupted"
+            try:
+                n_done = json.loads((out / "sweep.json").read_text())["runs_done"]
+            except (OSError, ValueError, KeyError):
+                n_done = 0
+            total = runs * grid_points(grids)
+            print(f"visforce: sweep interrupted: {n_done}/{total} runs done, written to {out}",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_INTERRUPTED
+        done = sum(r["status"] == "completed" for r in rows)
+        if not args.quiet:
+            img = [r["image_error_rms_px"] for r in rows if r["status"] == "completed"]
+            failed = len(rows) - done
+            print(f"visforce sweep '{scenario.name}': {done}/{len(rows)} completed in "
+                  f"{time.perf_counter() - t0:.1f} s; failure rate {failed / len(rows):.1%} "
+                  f"({failed} not completed)")  # fmt: skip
+            if img and all(v is not None for v in img):
+                q = np.percentile(img, [5, 50, 95])
+                print(
+                    f"  image error RMS (completed) 5/50/95 %: {q[0]:.4g} / {q[1]:.4g} / "
+                    f"{q[2]:.4g} px"
+                )
+            where = f", plots in {out / 'figures'}" if not args.no_figures else ""
+            print(f"  table {out / 'sweep.csv'} (and sweep.parquet){where}")
+        od.status = "completed" if done else "stopped"
+        return EXIT_OK if done else EXIT_STOPPED
+
+
+FORCE_HELP = (
+    "use an --out folder that holds another command's outputs or files visforce did not write: "
+    "visforce's own previous outputs are removed, foreign files stay (a warning names them). "
+    "Without it such a folder is refused (exit 2); a folder of the same command's outputs is "
+    "always reused after removing its previous outputs, and a folder in use by another command "
+    "is always refused"
+)
+EPILOG = (
+    "exit codes: 0 done (compare/sweep: at least one run completed); 1 a bug (please report; "
+    "VISFORCE_DEBUG=1 shows the traceback); 2 refused before any work; 3 a run stopped early "
+    "(compare/sweep: every run failed); 130 interrupted (Ctrl-C, SIGTERM), what was done is "
+    "written and marked interrupted"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -223,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="visforce",
         description="Adaptive vision and force tracking control (Cheah et al. 2010): simulate, "
         "analyse, plot.",
+        epilog=EPILOG,
     )
     p.add_argument("--version", action="version", version=f"visforce {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -239,9 +347,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a scenario key (repeatable); VALUE is a TOML literal, a bare word a string",
     )
     r.add_argument("--out", metavar="DIR", help="output folder (default out/<scenario name>)")
+    r.add_argument("--force", action="store_true", help=FORCE_HELP)
     r.add_argument("--seed", type=int, help="noise seed (same as --set sim.seed=N)")
     r.add_argument("--duration", type=float, help="simulated seconds (--set sim.duration=S)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--animate", action="store_true", help="also write figures/animation.gif")
     r.add_argument("--quiet", action="store_true", help="print nothing but errors")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser(
@@ -257,6 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="as for run")
     c.add_argument("--out", metavar="DIR", help="output folder (default out/compare-<name>)")
+    c.add_argument("--force", action="store_true", help=FORCE_HELP)
     c.add_argument("--seed", type=int, help="noise seed, the same for every controller")
     c.add_argument("--duration", type=float, help="simulated seconds")
     c.add_argument("--no-figures", action="store_true", help="skip the overlay figure")
@@ -267,36 +378,64 @@ def build_parser() -> argparse.ArgumentParser:
         help="many independent runs (noise seeds, varied keys); write sweep.csv and plots",
     )
     w.add_argument("scenario", help="a built-in scenario name or a path to a .toml file")
-    w.add_argument("--runs", type=int, required=True, help="number of runs")
+    w.add_argument(
+        "--runs",
+        type=int,
+        help="number of runs (with --grid: runs per grid point, default 1)",
+    )
     w.add_argument(
         "--vary",
         action="append",
         metavar="KEY=DIST",
         help="vary a key per run: KEY=uniform(a,b) | normal(mean,std) | choice(v1,v2,...)",
     )
+    w.add_argument(
+        "--grid",
+        action="append",
+        metavar="KEY=SPEC",
+        help="sweep a key over every value: KEY=a:b:n (linear), KEY=a:b:n:log or KEY=[v1,v2,...]; "
+        "several --grid give every combination",
+    )
     w.add_argument("--set", action="append", metavar="KEY=VALUE", help="as for run")
     w.add_argument("--out", metavar="DIR", help="output folder (default out/sweep-<name>)")
+    w.add_argument("--force", action="store_true", help=FORCE_HELP)
     w.add_argument("--seed", type=int, help="root seed of the SeedSequence (sim.seed)")
     w.add_argument("--duration", type=float, help="simulated seconds per run")
     w.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     w.add_argument("--no-figures", action="store_true", help="skip the summary plots")
     w.add_argument("--quiet", action="store_true", help="print nothing but errors")
     w.set_defaults(func=cmd_sweep)
+    __import__("visforce.tunecmd", fromlist=["add_parser"]).add_parser(sub)  # visforce tune
+    __import__("visforce.plotcmd", fromlist=["add_parser"]).add_parser(sub)  # visforce plot
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``visforce`` command."""
+    """Entry point of the ``visforce`` command (returns the exit code; see the module doc)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on bad usage, 0 on --help
-        return int(exc.code) if exc.code is not None else 0
-    try:
-        return int(args.func(args))
-    except KeyboardInterrupt:
-        print("visforce: interrupted", file=sys.stderr)
-        return 130
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    with cs.signals():
+        try:
+            return int(args.func(args))
+        except OutDirError as exc:
+            print(f"visforce: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt:
+            print("visforce: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except Exception as exc:  # noqa: BLE001 (a bug: one line, the traceback on request)
+            if os.environ.get("VISFORCE_DEBUG"):
+                traceback.print_exc()
+            msg = str(exc).splitlines()[0][:300] if str(exc) else ""
+            print(
+                f"visforce: internal error: {type(exc).__name__}: {msg} (a bug: please report "
+                "it; rerun with VISFORCE_DEBUG=1 for the traceback)",
+                file=sys.stderr,
+            )
+            return 1
 
 
 if __name__ == "__main__":

@@ -20,6 +20,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from visforce.analysis.metrics import TABLE_METRICS
+from visforce.cli_support import interrupted
 from visforce.runlog import RunLog, atomic_write_text
 from visforce.scenario import Scenario
 
@@ -33,16 +35,7 @@ CONTROLLERS = (
     "hybrid-known",
 )
 
-ROW_METRICS = (
-    "t_end",
-    "image_error_rms_px",
-    "image_error_max_px",
-    "force_error_rms_N",
-    "force_error_max_N",
-    "lambda_min_N",
-    "torque_max_Nm",
-    "R_angle_max_deg",
-)
+ROW_METRICS = TABLE_METRICS
 
 
 def truth_as_estimates(sc: Scenario) -> list[tuple[str, Any]]:
@@ -96,60 +89,101 @@ def variant_overrides(name: str, sc: Scenario) -> list[tuple[str, Any]]:
     raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
 
 
+def _failed_row(name: str, status: str, message: str = "") -> dict[str, Any]:
+    return {"name": name, "status": status, "message": message, **{k: None for k in ROW_METRICS}}
+
+
+def _run_one(run: Callable, sc: Scenario, name: str, out: Path, claim: Callable) -> dict[str, Any]:
+    """One controller's run and outputs; its row (with the log under ``_log``)."""
+    try:
+        variant = sc.with_overrides(variant_overrides(name, sc))
+        log, summary = run(variant)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a failed controller is a row, not the end of the comparison
+        return _failed_row(name, f"error: {type(exc).__name__}: {exc}")
+    d = out / name
+    claim(f"{name}/log.npz", f"{name}/scenario.toml", f"{name}/summary.json")
+    log.save(d / "log.npz")  # data first, the summary last
+    atomic_write_text(d / "scenario.toml", variant.to_toml())
+    atomic_write_text(d / "summary.json", json.dumps(summary, indent=2) + "\n")
+    row: dict[str, Any] = {"name": name, "status": summary["status"], "message": summary["message"]}
+    row.update({k: summary.get(k) for k in ROW_METRICS})
+    row["_log"] = log
+    return row
+
+
 def run_compare(
     sc: Scenario,
     names: list[str],
     out: Path,
     figures: bool = True,
     on_start: Callable[[str, int, int], None] | None = None,
+    claim: Callable[..., None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run each controller on the scenario; write compare.json, compare.md, figures.
 
     Each run's own ``summary.json``, ``scenario.toml`` and ``log.npz`` go to ``out/<name>/``. A
     controller that fails (its run stops early, or raises) gets its status in its row; the
-    others still run.
+    others still run. An interrupt (``KeyboardInterrupt``, or a run that comes back
+    ``interrupted``) stops the whole comparison: the finished controllers are written, the
+    interrupted one keeps its partial outputs and status ``interrupted``, the rest get status
+    ``not run``; compare.json and compare.md are written all the same (after the data).
+
+    Parameters
+    ----------
+    claim : callable(*relative paths), optional
+        Called before each file is written (``OutDir.claim``: the folder's manifest).
 
     Returns
     -------
     list of dict, one row per controller: ``name``, ``status``, ``message`` and the summary
-    metrics of that run.
+    metrics of that run (:data:`ROW_METRICS`, None where the summary lacks one).
     """
     from visforce.experiment import run  # noqa: PLC0415
 
+    claim = claim or (lambda *paths: None)
     rows: list[dict[str, Any]] = []
     logs: dict[str, RunLog] = {}
-    for i, name in enumerate(names):
-        if on_start is not None:
-            on_start(name, i, len(names))
-        row: dict[str, Any] = {"name": name}
-        try:
-            variant = sc.with_overrides(variant_overrides(name, sc))
-            log, summary = run(variant)
-        except Exception as exc:  # a failed controller is a row, not the end of the comparison
-            row.update({"status": f"error: {type(exc).__name__}: {exc}", "message": ""})
-            row.update({k: None for k in ROW_METRICS})
+    stop = False
+    try:
+        for i, name in enumerate(names):
+            if on_start is not None:
+                on_start(name, i, len(names))
+            row = _run_one(run, sc, name, out, claim)
             rows.append(row)
-            continue
-        d = out / name
-        d.mkdir(parents=True, exist_ok=True)
-        log.save(d / "log.npz")
-        atomic_write_text(d / "scenario.toml", variant.to_toml())
-        atomic_write_text(d / "summary.json", json.dumps(summary, indent=2) + "\n")
-        row.update({"status": summary["status"], "message": summary["message"]})
-        row.update({k: summary.get(k) for k in ROW_METRICS})
-        rows.append(row)
-        logs[name] = log
+            if row["status"] == "interrupted" or interrupted():  # a Ctrl-C ends the comparison
+                stop = True
+                break
+            if "_log" in row:
+                logs[name] = row["_log"]
+    except KeyboardInterrupt:
+        stop = True
+        if len(rows) < len(names):
+            rows.append(_failed_row(names[len(rows)], "interrupted", "interrupted (Ctrl-C)"))
+    for row in rows:
+        row.pop("_log", None)
+    rows += [
+        _failed_row(n, "not run", "the comparison was interrupted") for n in names[len(rows) :]
+    ]
+    claim("compare.json", "compare.md")
     atomic_write_text(out / "compare.json", json.dumps(rows, indent=2) + "\n")
     atomic_write_text(out / "compare.md", markdown_table(rows, sc))
-    if figures and logs:
+    if figures and logs and not stop:
         from visforce.analysis.plots import save_compare_figure  # noqa: PLC0415
 
+        claim("compare.png")
         save_compare_figure({k: v.data for k, v in logs.items()}, out / "compare.png")
     return rows
 
 
 def _f(v: Any, digits: int = 3) -> str:
-    return "-" if v is None else f"{v:.{digits}g}"
+    if v is None:
+        return "-"
+    try:
+        return f"{v:.{digits}g}"
+    except (TypeError, ValueError):
+        return str(v)
 
 
 def markdown_table(rows: list[dict[str, Any]], sc: Scenario) -> str:
@@ -159,8 +193,9 @@ def markdown_table(rows: list[dict[str, Any]], sc: Scenario) -> str:
         f"Scenario `{sc.name}`, noise {noise}, seed {sc.get('sim.seed')}, "
         f"{sc.get('sim.duration'):g} s. Image errors over the last half, force errors over "
         "t >= 1 s, all from the true signals.\n\n"
-        "| controller | status | image RMS [px] | image max [px] | force RMS [N] "
-        "| force max [N] | peak torque [N m] |\n|---|---|---|---|---|---|---|\n"
+        "| controller | status | image RMS [px] | image max [px] | image settling time [s] "
+        "| force RMS [N] | force max [N] | lambda min [N] | peak torque [N m] |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for r in rows:
@@ -168,7 +203,8 @@ def markdown_table(rows: list[dict[str, Any]], sc: Scenario) -> str:
         status = status.replace("|", "\\|")  # a message may hold |tau|: keep the table whole
         lines.append(
             f"| {r['name']} | {status} | {_f(r['image_error_rms_px'])} "
-            f"| {_f(r['image_error_max_px'])} | {_f(r['force_error_rms_N'])} "
-            f"| {_f(r['force_error_max_N'])} | {_f(r['torque_max_Nm'])} |"
+            f"| {_f(r['image_error_max_px'])} | {_f(r.get('image_settling_time_s'))} "
+            f"| {_f(r['force_error_rms_N'])} | {_f(r['force_error_max_N'])} "
+            f"| {_f(r.get('lambda_min_N'))} | {_f(r['torque_max_Nm'])} |"
         )
     return head + "\n".join(lines) + "\n"

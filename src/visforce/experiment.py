@@ -8,7 +8,6 @@ computes it here and hands it to the controller explicitly.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -19,7 +18,7 @@ from numpy.typing import NDArray
 from visforce.analysis import monitors
 from visforce.analysis.metrics import lyapunov, summarize
 from visforce.analysis.monitors import unreachable_time
-from visforce.camera import Camera
+from visforce.camera import Camera, FeatureBehindCamera
 from visforce.control.baselines import (
     ArimotoController,
     BaselineGains,
@@ -41,14 +40,16 @@ from visforce.estimators.kinematics import (
     StructuralImageJacobian,
     StructuralNormalError,
 )
-from visforce.estimators.rbf import RBFImageJacobian, RBFNetwork, RBFNormalError
+from visforce.estimators.rbf import RBFFitError, RBFImageJacobian, RBFNetwork, RBFNormalError
 from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.runlog import RunLog
-from visforce.scenario import Scenario
+from visforce.scenario import Scenario, revalidate
 from visforce.sensors import Sensors
+from visforce.setup_faults import SetupFault, not_started
 from visforce.simulate import ProgressCallback, simulate
 from visforce.surface import PlaneSurface, SineSurface, Surface
+from visforce.task_checks import path_warnings
 from visforce.trajectory import ForceProfile, LinearImagePath, SurfaceImagePath, TaskReference
 
 Array = NDArray[np.float64]
@@ -142,7 +143,14 @@ def estimated_surface(v: Mapping[str, Any]) -> Surface:
 
 
 def build(scenario: Scenario) -> Setup:
-    """Build plant, sensors, controller and reference from a validated scenario."""
+    """Build plant, sensors, controller and reference from a validated scenario.
+
+    Raises
+    ------
+    SetupFault
+        When the scenario cannot be set up (the image path passes behind the camera, the RBF
+        fit fails); :func:`run` reports it as a status.
+    """
     v = scenario.values
     arm = true_arm(v)
     n = arm.n
@@ -170,8 +178,14 @@ def build(scenario: Scenario) -> Setup:
     )
     task = v["task"]
     r0 = cam.back_project(task["image_start"])
+    try:
+        path = image_path(v, cam, r0)
+    except FeatureBehindCamera as exc:
+        raise SetupFault(
+            "feature_lost", f"t = 0.0000 s (before the run): the desired image path: {exc}"
+        ) from exc
     reference = TaskReference(
-        image_path(v, cam, r0),
+        path,
         ForceProfile(task["force_mean"], task["force_amplitude"], task["force_frequency"]),
     )
     q0 = arm.inverse_kinematics(r0, elbow_up=v["robot"]["elbow"] == "up")
@@ -187,7 +201,14 @@ def build(scenario: Scenario) -> Setup:
     image_model = StructuralImageJacobian(n)
     if est["image_model"] == "rbf":
         image_model = RBFImageJacobian(net, n)
-        theta_ki0 = fit_rbf_image_jacobian(image_model, v, theta_ki0)
+        try:
+            theta_ki0 = fit_rbf_image_jacobian(image_model, v, theta_ki0)
+        except RBFFitError as exc:
+            raise SetupFault(
+                "singular",
+                f"t = 0.0000 s (before the run): the initial fit of the RBF J_hat: {exc}; "
+                "check rbf.width and rbf.counts",
+            ) from exc
     elif est["image_model"] == "camera":
         image_model = CameraImageJacobian(estimated_camera(v), l_hat)
         theta_ki0 = np.zeros(0)
@@ -284,24 +305,33 @@ def fit_rbf_image_jacobian(
     return model.fit(Q, J)
 
 
-def image_path(v: Mapping[str, Any], cam: Camera, r0: Array):
-    """The desired image path: a straight line, or the image of the true curve."""
+def image_path(
+    v: Mapping[str, Any], cam: Camera, r0: Array | None = None
+) -> LinearImagePath | SurfaceImagePath:
+    """The desired image path of a scenario.
+
+    ``task.image_path = "line"``: ``x_d = image_start + image_velocity t``. ``"surface"``: the
+    image of the true surface (any kind, planes included) from ``image_start``, driven along image
+    x at ``image_velocity[0]`` px/s, or along image y at ``image_velocity[1]`` where
+    ``image_velocity[0] = 0`` or the surface's image is vertical (see
+    :class:`~visforce.trajectory.SurfaceImagePath`).
+
+    Parameters
+    ----------
+    v : mapping, the scenario's values
+    cam : Camera, the true camera
+    r0 : (2,) m, unused (kept for callers of the older signature)
+
+    Raises
+    ------
+    ValueError
+        When a ``"surface"`` path can be driven along neither image axis at the start.
+    """
     task = v["task"]
     if task["image_path"] == "line":
         return LinearImagePath(tuple(task["image_start"]), tuple(task["image_velocity"]))
-    surf = true_surface(v)
-    if not isinstance(surf, SineSurface):
-        raise ValueError("an image path along the surface needs a sine surface")
-    rate = task["image_velocity"][0]
-    gain = float(np.min(np.abs(cam.scale()))) * math.cos(math.radians(cam.tilt_deg))
-    span = 1.5 * abs(rate) * v["sim"]["duration"] / gain + 0.01
     return SurfaceImagePath(
-        cam,
-        lambda x: math.sin(surf.a * x + surf.b),
-        (r0[0] - span, r0[0] + span),
-        task["image_start"][0],
-        rate,
-        samples=max(4001, int(2 * span / 2e-5)),
+        cam, true_surface(v), tuple(task["image_start"]), tuple(task["image_velocity"])
     )
 
 
@@ -353,9 +383,15 @@ def run(
 
     Parameters
     ----------
-    scenario : Scenario
-    progress : callable(t, duration), optional (the readable loop reports; the fast one is
-        one call of ~20 ms)
+    scenario : Scenario or dict
+        Validated again first (its ``values`` may have been changed after loading; a plain
+        nested dict is accepted): a bad value raises :class:`~visforce.scenario.ScenarioError`.
+        With ``task.path_check = "warn"``, x_d leaving the true surface is the warning
+        ``path_off_surface`` in ``summary["warnings"]``.
+    progress : callable(t, duration), optional
+        Called during the simulation (both engines: the compiled loop between its chunks) and
+        once at its end. A ``KeyboardInterrupt`` (Ctrl-C), raised in it or anywhere in the
+        loop, ends the run with status ``"interrupted"`` and the rows done.
     engine : {"auto", "fast", "readable"}
         ``"fast"``: the compiled loop of :mod:`visforce.fast` (the same numbers to ~1e-12);
         ``"readable"``: :func:`visforce.simulate.simulate`; ``"auto"``: fast where it applies.
@@ -372,7 +408,11 @@ def run(
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}")
-    setup = build(scenario)
+    scenario = revalidate(scenario)  # a Scenario changed after loading, or a dict: ScenarioError
+    try:
+        setup = build(scenario)
+    except SetupFault as fault:  # a run that cannot start: 0 samples, the status says why
+        return not_started(scenario, fault)
     duration = setup.duration
     unreachable = None
     if scenario.get("monitors.unreachable") != "off":
@@ -387,7 +427,7 @@ def run(
     if use_fast:
         from visforce.fast import simulate_fast  # noqa: PLC0415
 
-        log = simulate_fast(setup, duration=duration)
+        log = simulate_fast(setup, duration=duration, progress=progress)
     else:
         log = simulate(
             setup.plant,
@@ -401,13 +441,19 @@ def run(
             setup.substeps,
             progress=progress,
         )
-    warnings = monitors.apply(log, setup)
+    if log.status == "interrupted":  # Ctrl-C wins (exit 130): what a monitor saw is a warning
+        found = sorted(monitors.trips(log, setup).items(), key=lambda kv: kv[1][0])
+        warnings = [{"monitor": name, "t": float(k * setup.dt), "message": why}
+                    for name, (k, why) in found]  # fmt: skip
+    else:
+        warnings = monitors.apply(log, setup)
     if unreachable is not None:
         if scenario.get("monitors.unreachable") == "stop" and log.completed:
             log.status, log.message = "unreachable", unreachable[1]
         else:
             warnings.insert(0, {"monitor": "unreachable", "t": unreachable[0],
                                 "message": unreachable[1]})  # fmt: skip
+    warnings[:0] = path_warnings(scenario.values)  # task.path_check = "warn": x_d off the surface
     tr = setup.truth
     log.data["theta_d_true"] = tr.theta_d
     log.data["theta_f_true"] = tr.theta_f
@@ -415,9 +461,17 @@ def run(
     log.data["theta_ki_true"] = tr.theta_ki
     for name in ("ki", "md"):  # RBF weight vectors are long: their norms read at a glance
         log.data[f"theta_{name}_norm"] = np.linalg.norm(log.data[f"theta_{name}_hat"], axis=1)
+    V = rhs = None
+    # vectorised: measured 1.2 s for a 600 s log at 1 kHz (the monitors 0.5 s), so no progress
+    # of its own (benchmarks/bench_long_run.py)
     if lyapunov_terms:
-        V, rhs = lyapunov(log, setup)
-    else:
+        try:
+            V, rhs = lyapunov(log, setup)
+        except KeyboardInterrupt:  # keep the log; only V is lost
+            log.status = "interrupted"
+            log.message = f"t = {log.t[-1] if len(log.t) else 0.0:.4f} s: interrupted (Ctrl-C) "
+            log.message += "during the analysis (V not computed)"
+    if V is None:
         V = rhs = np.full(len(log.t), np.nan)
     log.data["V"] = V
     log.data["V_rhs"] = rhs

@@ -4,99 +4,57 @@ A scenario is a nested table of plain values (numbers, arrays, strings, booleans
 :class:`Field` in :data:`SCHEMA` that states its type, shape, allowed range and unit; a scenario is
 validated completely before any run, and the first problem is reported as a
 :class:`ScenarioError` naming the key and what is allowed. Config text is parsed as TOML, never run.
+
+The parts, re-exported here where public: :mod:`visforce.scenario_fields` (:class:`Field` and
+the check of one value), :mod:`visforce.scenario_files` (built-in names and paths, encodings,
+TOML), :mod:`visforce.scenario_input` (:class:`ScenarioError`, override text and arguments,
+control characters, nesting, numpy values, :func:`safe_name`) and :mod:`visforce.task_checks`
+(:func:`log_bytes_estimate`, the run's length and memory, cross-key consistency and the task's
+path on the true surface).
 """
 
 from __future__ import annotations
 
 import copy
 import difflib
-import math
-import tomllib
+import os
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import tomli_w
 
+from visforce.scenario_fields import Field
+from visforce.scenario_fields import check_field as _check_field
+from visforce.scenario_files import builtin_scenarios, parse_toml, read_source
+from visforce.scenario_input import (
+    ScenarioError,
+    normalise_overrides,
+    parse_override,
+    safe_name,
+    show,
+    to_plain,
+)
+from visforce.task_checks import check_consistency as _check_consistency
+from visforce.task_checks import check_duration, log_bytes_estimate
 
-class ScenarioError(ValueError):
-    """A scenario value is missing, unknown or not allowed.
-
-    Attributes
-    ----------
-    key : str
-        The dotted key at fault.
-    """
-
-    def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"scenario key '{key}': {message}")
-        self.key = key
-
-
-# --------------------------------------------------------------------------- field kinds
-@dataclass(frozen=True)
-class Field:
-    """One scenario key.
-
-    Attributes
-    ----------
-    kind : {"float", "int", "bool", "str", "vector", "gain", "scalar_or_vector"}
-    unit : str
-    doc : str
-    low, high : float, optional, bounds (inclusive unless ``strict``)
-    strict_low : bool, low bound excluded
-    choices : tuple of str, for kind "str"
-    length : int or callable(values) -> int, for vectors and gains
-    """
-
-    kind: str
-    unit: str = ""
-    doc: str = ""
-    low: float | None = None
-    high: float | None = None
-    strict_low: bool = False
-    choices: tuple[str, ...] = ()
-    length: int | Callable[[Mapping[str, Any]], int] | None = None
-
-    def allowed(self, values: Mapping[str, Any] | None = None) -> str:
-        """A short description of what is allowed."""
-        rng = ""
-        if self.low is not None and self.high is not None:
-            rng = f" in {'(' if self.strict_low else '['}{self.low:g}, {self.high:g}]"
-        elif self.low is not None:
-            rng = f" {'>' if self.strict_low else '>='} {self.low:g}"
-        unit = f" {self.unit}" if self.unit else ""
-        n = self._length(values) if values is not None else None
-        if self.kind == "float":
-            return f"a finite number{rng}{unit}"
-        if self.kind == "int":
-            return f"an integer{rng}"
-        if self.kind == "bool":
-            return "true or false"
-        if self.kind == "str":
-            return "one of " + ", ".join(f'"{c}"' for c in self.choices)
-        if self.kind == "vector":
-            return f"an array of {n if n else 'N'} finite numbers{rng}{unit}"
-        if self.kind == "scalar_or_vector":
-            return f"a number or an array of {n if n else 'N'} numbers{rng}{unit}"
-        if self.kind == "gain":
-            return (
-                f"a positive number (times the identity) or a symmetric positive definite "
-                f"{n}x{n} matrix"
-                if n
-                else "a positive number or an SPD matrix"
-            )
-        return self.kind
-
-    def _length(self, values: Mapping[str, Any] | None) -> int | None:
-        if callable(self.length):
-            return self.length(values) if values is not None else None
-        return self.length
+__all__ = [
+    "SCHEMA",
+    "Field",
+    "Scenario",
+    "ScenarioError",
+    "builtin_scenarios",
+    "load_scenario",
+    "log_bytes_estimate",
+    "parse_override",
+    "revalidate",
+    "safe_name",
+    "validate",
+]
 
 
+# --------------------------------------------------------------------------- the schema
 def _n_joints(v: Mapping[str, Any]) -> int:
     return len(v["robot"]["link_lengths"])
 
@@ -110,7 +68,7 @@ def _n_params(v: Mapping[str, Any], model_key: str, rbf_outputs: int) -> int:
     if model == "rbf":
         try:
             units = int(np.prod([int(c) for c in v["rbf"]["counts"]]))
-        except (KeyError, TypeError, ValueError):
+        except (KeyError, TypeError, ValueError, OverflowError):
             return -1
         return rbf_outputs * n * units
     return 2 * n
@@ -127,7 +85,7 @@ def _nonneg(kind: str = "float", unit: str = "", doc: str = "", **kw: Any) -> Fi
 MONITOR_MODES = ("stop", "warn", "off")
 
 SCHEMA: dict[str, Field] = {
-    "name": Field("str_free", doc="scenario name"),
+    "name": Field("name", doc="scenario name: 1-64 of [A-Za-z0-9._-], not starting '.' or '-'"),
     "description": Field("str_free", doc="one line describing the scenario"),
     "sim.duration": _pos(unit="s", doc="simulated time"),
     "sim.control_rate": Field("float", "Hz", "control/sensor rate", low=1.0, high=1e6),
@@ -160,6 +118,9 @@ SCHEMA: dict[str, Field] = {
     "task.image_start": Field("vector", "px", "x_d(0)", length=2),
     "task.image_velocity": Field("vector", "px/s", "dx_d/dt", length=2),
     "task.image_path": Field("str", doc="x_d(t) shape", choices=("line", "surface")),
+    "task.path_check": Field(
+        "str", doc="x_d off the true surface: refuse, warn, off", choices=("refuse", "warn", "off")
+    ),
     "task.force_mean": Field("float", "N"),
     "task.force_amplitude": _nonneg(unit="N"),
     "task.force_frequency": _nonneg(unit="rad/s"),
@@ -231,6 +192,8 @@ SCHEMA: dict[str, Field] = {
     "monitors.contact_lost": Field("str", choices=MONITOR_MODES),
     "monitors.contact_lambda_min": Field("float", "N", "contact lost below this force"),
     "monitors.contact_lost_time": _nonneg(unit="s", doc="for longer than this"),
+    "monitors.surface_pulls": Field("str", choices=MONITOR_MODES),
+    "monitors.surface_pulls_time": _nonneg(unit="s", doc="cumulative time with lambda < 0"),
     "monitors.singular": Field("str", choices=MONITOR_MODES),
     "monitors.singular_image_min": _nonneg(unit="px/rad", doc="min singular value of J_hat"),
     "monitors.singular_task_min": _nonneg(unit="m/rad", doc="min singular value of J_m_hat"),
@@ -239,6 +202,8 @@ SCHEMA: dict[str, Field] = {
     "monitors.rotation_singular": Field("str", choices=MONITOR_MODES),
     "monitors.rotation_jump_deg": Field("float", "deg", "flip: angle change per sample", 0, 180),
     "monitors.rotation_max_deg": Field("float", "deg", "R d_hat this far from d_hat", 0, 180),
+    "analysis.image_band_px": _pos(unit="px", doc="settling band of |x - x_d| (summary)"),
+    "analysis.force_band_N": _pos(unit="N", doc="settling band of |lambda - lambda_d| (summary)"),
     "controller.rotation_safeguard_deg": Field(
         "float", "deg", "R = I when R d_hat is beyond this angle from d_hat; 0 = off", 0.0, 90.0
     ),
@@ -272,111 +237,10 @@ def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _suggest(key: str) -> str:
+    if not isinstance(key, str) or len(key) > 100:  # no key is that long: no suggestion
+        return ""
     close = difflib.get_close_matches(key, list(SCHEMA), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
-
-
-def _is_number(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
-
-
-def parse_override(text: str) -> tuple[str, Any]:
-    """Parse ``dotted.key=value``; the value is a TOML literal, a bare word is a string.
-
-    Raises
-    ------
-    ScenarioError
-        When the text has no ``=`` or the key is empty.
-    """
-    if "=" not in text:
-        raise ScenarioError(text, "an override must read dotted.key=value")
-    key, _, raw = text.partition("=")
-    key = key.strip()
-    raw = raw.strip()
-    if not key:
-        raise ScenarioError(text, "an override must read dotted.key=value")
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        if raw and all(c.isalnum() or c in "-_." for c in raw) and not raw[0].isdigit():
-            value = raw  # a bare word is a string
-        else:
-            raise ScenarioError(key, f"cannot read {raw!r} as a TOML value") from None
-    return key, value
-
-
-def _check_field(key: str, f: Field, v: Any, values: Mapping[str, Any]) -> Any:
-    """Validate one value; return it normalised (floats as float, arrays as lists)."""
-
-    def bad(msg: str | None = None) -> ScenarioError:
-        return ScenarioError(key, msg or f"must be {f.allowed(values)}, got {v!r}")
-
-    def in_range(x: float) -> bool:
-        if not math.isfinite(x):
-            return False
-        if f.low is not None and (x <= f.low if f.strict_low else x < f.low):
-            return False
-        return not (f.high is not None and x > f.high)
-
-    k = f.kind
-    if k == "str_free":
-        if not isinstance(v, str):
-            raise bad("must be a string")
-        return v
-    if k == "bool":
-        if not isinstance(v, bool):
-            raise bad()
-        return v
-    if k == "str":
-        if isinstance(v, bool) and str(v).lower() in f.choices:
-            v = str(v).lower()  # --set estimates.dynamics=true reads as a TOML boolean
-        if not isinstance(v, str) or v not in f.choices:
-            raise bad()
-        return v
-    if k == "int":
-        if isinstance(v, bool) or not isinstance(v, int) or not in_range(v):
-            raise bad()
-        return int(v)
-    if k == "float":
-        if not _is_number(v) or not in_range(float(v)):
-            raise bad()
-        return float(v)
-    n = f._length(values)
-    if k in ("vector", "scalar_or_vector"):
-        if k == "scalar_or_vector" and _is_number(v):
-            if not in_range(float(v)):
-                raise bad()
-            return float(v)
-        if not isinstance(v, list) or not all(_is_number(x) for x in v):
-            raise bad()
-        if n is not None and len(v) != n:
-            raise bad(f"must have {n} entries, got {len(v)}")
-        if not all(in_range(float(x)) for x in v):
-            raise bad()
-        return [float(x) for x in v]
-    if k == "gain":
-        if n == 0 and not _is_number(v):
-            raise bad("must be a positive number (the model has no parameters to adapt)")
-        if _is_number(v):
-            if not (math.isfinite(float(v)) and float(v) > 0):
-                raise bad()
-            return float(v)
-        if (
-            not isinstance(v, list)
-            or len(v) != n
-            or not all(isinstance(r, list) and len(r) == n for r in v)
-            or not all(_is_number(x) for r in v for x in r)
-        ):
-            raise bad()
-        A = np.array(v, dtype=float)
-        if not np.all(np.isfinite(A)):
-            raise bad()
-        if not np.allclose(A, A.T, rtol=1e-12, atol=0.0):
-            raise bad(f"the {n}x{n} matrix is not symmetric")
-        if np.linalg.eigvalsh(A).min() <= 0.0:
-            raise bad(f"the {n}x{n} matrix is not positive definite")
-        return [[float(x) for x in r] for r in v]
-    raise AssertionError(f"unknown field kind {k}")
 
 
 # --------------------------------------------------------------------------- Scenario
@@ -406,10 +270,26 @@ class Scenario:
         """All values as {dotted.key: value}."""
         return flatten(self.values)
 
-    def with_overrides(self, overrides: Iterable[tuple[str, Any]]) -> Scenario:
-        """A new validated scenario with the given (dotted key, value) pairs applied."""
+    def with_overrides(
+        self, overrides: str | Mapping[str, Any] | Iterable[str | tuple[str, Any]]
+    ) -> Scenario:
+        """A new validated scenario with the overrides applied.
+
+        Parameters
+        ----------
+        overrides : str, dict or iterable
+            As for :func:`load_scenario`: one ``"key=value"`` string, a dict ``{key: value}``,
+            or an iterable of ``"key=value"`` strings and ``(key, value)`` pairs; numpy scalars
+            and arrays are taken as plain numbers and lists.
+
+        Raises
+        ------
+        ScenarioError
+            Naming the key (or ``"overrides"`` for a malformed argument).
+        """
+        pairs = normalise_overrides(overrides)
         flat = self.flat()
-        for key, value in overrides:
+        for key, value in pairs:
             if key not in SCHEMA:
                 raise ScenarioError(key, "unknown key" + _suggest(key))
             flat[key] = value
@@ -423,18 +303,30 @@ class Scenario:
 def validate(tree: Mapping[str, Any]) -> Scenario:
     """Check every key of a nested scenario table.
 
+    Every field is checked (type, shape, range; values nested at most 3 levels; numpy values
+    taken as plain ones), then the run's length (:func:`visforce.task_checks.check_duration`:
+    at least one control period, a log within the memory budget), then the cross-key
+    consistency, the task's path included (:func:`visforce.task_checks.check_path`). Any other
+    error raised while checking a value is reported as a ScenarioError on its key.
+
     Raises
     ------
     ScenarioError
         For the first unknown, missing or bad key.
     """
-    flat = flatten(tree)
+    if not isinstance(tree, Mapping):
+        raise ScenarioError("scenario", f"must be a table of values, got {type(tree).__name__}")
+    try:
+        flat = flatten(tree)
+    except RecursionError:
+        raise ScenarioError("scenario", "tables nested too deeply") from None
     for key in flat:
         if key not in SCHEMA:
             raise ScenarioError(key, "unknown key" + _suggest(key))
     for key in SCHEMA:
         if key not in flat and key not in ("name", "description"):
             raise ScenarioError(key, "missing")
+    flat = {key: _guard(key, to_plain, key, value) for key, value in flat.items()}
     # lengths depend on robot.link_lengths: check it first
     order = ["robot.link_lengths"] + [k for k in SCHEMA if k != "robot.link_lengths"]
     checked: dict[str, Any] = {}
@@ -442,100 +334,74 @@ def validate(tree: Mapping[str, Any]) -> Scenario:
     for key in order:
         if key not in flat:
             continue
-        checked[key] = _check_field(key, SCHEMA[key], flat[key], context)
+        checked[key] = _guard(key, _check_field, key, SCHEMA[key], flat[key], context)
         if key == "robot.link_lengths":
             context["robot"]["link_lengths"] = checked[key]
     values = unflatten(checked)
     counts = values["rbf"]["counts"]
     if any(c != int(c) for c in counts):
         raise ScenarioError("rbf.counts", f"must be whole numbers, got {counts}")
-    _check_consistency(values)
+    _guard("sim.duration", check_duration, values)
+    _guard("scenario", _check_consistency, values)
     return Scenario(values)
 
 
-def _check_consistency(v: Mapping[str, Any]) -> None:
-    """Cross-key checks: masses per link, reachability, start on the surface, camera."""
-    from visforce.experiment import true_camera, true_surface  # noqa: PLC0415 (no cycle at import)
-
-    n = len(v["robot"]["link_lengths"])
-    if len(v["robot"]["link_masses"]) != n:
-        raise ScenarioError("robot.link_masses", f"must have {n} entries (one per link)")
-    cam = true_camera(v)
-    est_f, est_z = v["estimates"]["focal_length"], v["estimates"]["depth"]
-    if est_z <= est_f:
-        raise ScenarioError("estimates.depth", "must exceed estimates.focal_length")
-    if v["camera"]["depth"] <= v["camera"]["focal_length"]:
-        raise ScenarioError("camera.depth", "must exceed camera.focal_length")
+def _guard(key: str, fn: Callable[..., Any], *args: Any) -> Any:
+    """Call ``fn``; an error other than ScenarioError becomes one on ``key`` (never a
+    traceback from a value, however odd)."""
     try:
-        r0 = cam.back_project(v["task"]["image_start"])
-    except ZeroDivisionError:
-        raise ScenarioError("task.image_start", "has no point of the robot plane") from None
-    if not np.all(np.isfinite(r0)) or cam.lens_distance(r0) <= 0:
-        raise ScenarioError("task.image_start", "is not in front of the camera")
-    W, H = v["camera"]["image_size"]
-    u0, v0 = v["task"]["image_start"]
-    if not (0.0 <= u0 <= W and 0.0 <= v0 <= H):
+        return fn(*args)
+    except ScenarioError:
+        raise
+    except (ArithmeticError, TypeError, ValueError, RecursionError, KeyError) as exc:
         raise ScenarioError(
-            "task.image_start",
-            f"({u0:g}, {v0:g}) px is outside the {W:g} x {H:g} image (camera.image_size)",
-        )
-    reach = sum(v["robot"]["link_lengths"])
-    if math.hypot(*r0) > reach or (
-        n == 2
-        and math.hypot(*r0) < abs(v["robot"]["link_lengths"][0] - v["robot"]["link_lengths"][1])
-    ):
-        raise ScenarioError(
-            "task.image_start",
-            f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, outside the arm's reach",
-        )
-    if v["task"]["image_path"] == "surface" and v["surface"]["kind"] != "sine":
-        raise ScenarioError("task.image_path", '"surface" needs surface.kind = "sine"')
-    dist = true_surface(v).distance(r0)
-    if abs(dist) > 1e-6:
-        raise ScenarioError(
-            "task.image_start",
-            f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, {dist:.3g} m off the surface "
-            "(the start point must lie on it; check surface.* and camera.*)",
-        )
+            key, f"cannot be checked ({type(exc).__name__}: {show(str(exc))})"
+        ) from None
 
 
-def builtin_scenarios() -> list[str]:
-    """Names of the scenarios shipped with visforce."""
-    folder = resources.files("visforce") / "scenarios"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
-def load_scenario(source: str | Path, overrides: Iterable[str | tuple[str, Any]] = ()) -> Scenario:
-    """Load a built-in scenario by name, or a TOML file by path, then apply overrides.
-
-    Parameters
-    ----------
-    source : str or Path
-        A built-in name (see :func:`builtin_scenarios`) or a path to a ``.toml`` file.
-    overrides : iterable of "dotted.key=value" strings or (key, value) pairs
+def revalidate(scenario: Scenario | Mapping[str, Any]) -> Scenario:
+    """Validate again a Scenario (its ``values`` may have been changed after loading) or a
+    plain nested dict; return the validated Scenario.
 
     Raises
     ------
     ScenarioError
-        For an unknown scenario, unreadable TOML, or any bad key.
+        As :func:`validate`; on key ``"scenario"`` for anything that is neither.
     """
-    path = Path(source)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ScenarioError("scenario", f"no such file: {path}")
-        text = path.read_text(encoding="utf-8")
-    else:
-        name = str(source)
-        if name not in builtin_scenarios():
-            raise ScenarioError(
-                "scenario", f"unknown scenario {name!r}; built in: {', '.join(builtin_scenarios())}"
-            )
-        text = (resources.files("visforce") / "scenarios" / f"{name}.toml").read_text("utf-8")
-    try:
-        tree = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("scenario", f"not valid TOML: {exc}") from None
-    pairs = [parse_override(o) if isinstance(o, str) else o for o in overrides]
+    if isinstance(scenario, Scenario):
+        return validate(scenario.values)
+    if isinstance(scenario, Mapping):
+        return validate(scenario)
+    raise ScenarioError(
+        "scenario", f"must be a Scenario or a dict of values, got {type(scenario).__name__}"
+    )
+
+
+def load_scenario(
+    source: str | os.PathLike[str],
+    overrides: str | Mapping[str, Any] | Iterable[str | tuple[str, Any]] = (),
+) -> Scenario:
+    """Load a built-in scenario by name, or a TOML file by path, then apply overrides.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        A bare word is a built-in name (see :func:`builtin_scenarios`), even when a file of that
+        name exists here; a ``Path``, or text that holds a path separator or ends in ``.toml``,
+        is a path. The file must be UTF-8 text (a BOM is accepted).
+    overrides : str, dict or iterable
+        One ``"dotted.key=value"`` string, a dict ``{key: value}``, or an iterable of such
+        strings and ``(key, value)`` pairs; numpy scalars and arrays are taken as plain numbers
+        and lists (see :func:`visforce.scenario_input.normalise_overrides`).
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown scenario, a file that is missing, a directory, not UTF-8 text or not
+        TOML, a malformed override (key ``"overrides"``), or any bad key. Never another error.
+    """
+    tree = parse_toml(read_source(source))
+    pairs = normalise_overrides(overrides)
     for key, _ in pairs:
         if key not in SCHEMA:
             raise ScenarioError(key, "unknown key" + _suggest(key))

@@ -9,8 +9,10 @@ At sample k (t_k = k dt):
 4. the plant integrates ``[t_k, t_{k+1}]`` with ``tau_k`` held (RK4, ``substeps`` steps);
 5. the row is logged (estimates and ``dF`` as they were *before* the update at sample k).
 
-A non-finite state or torque, or a feature that leaves the camera's view, stops the run with a
-named status; the partial log is kept.
+A non-finite state or torque (``"diverged"``), a feature behind the camera (``"feature_lost"``)
+or a controller whose J_hat or J_m_hat cannot be inverted (``"singular"``) stops the run with a
+named status, and a ``KeyboardInterrupt`` (Ctrl-C) with ``"interrupted"``; the partial log is
+kept (the rows completely done).
 """
 
 from __future__ import annotations
@@ -116,7 +118,10 @@ def _simulate(
         k_done = done[0]
         status, message = "interrupted", f"t = {k_done * dt:.4f} s: interrupted (Ctrl-C)"
     if progress is not None:
-        progress(k_done * dt, duration)
+        try:
+            progress(k_done * dt, duration)
+        except KeyboardInterrupt:  # a second Ctrl-C while reporting: the log is already whole
+            pass
     data = {k: v[:k_done] for k, v in log.items()}
     return RunLog(data, status=status, message=message, meta={"dt": dt, "substeps": substeps})
 
@@ -146,7 +151,12 @@ def _steps(
         log["theta_md_hat"][k] = c.theta_md
         log["theta_ki_hat"][k] = c.theta_ki
         log["dF"][k] = c.dF
-        tau = c.step(meas, ref)
+        try:
+            tau = c.step(meas, ref)
+        except np.linalg.LinAlgError as exc:  # J_hat or J_m_hat exactly singular (row k lost)
+            status = "singular"
+            message = f"t = {t:.4f} s: the controller's inverse of J_hat or J_m_hat failed ({exc})"
+            break
         log["t"][k] = t
         log["q"][k] = q
         log["qd"][k] = qd

@@ -2,7 +2,9 @@
 
 All errors use the simulator's true image position and true contact force (SPEC section 1):
 image figures over the last half of the run, force figures over t >= 1 s, lambda_min over
-t >= 0.1 s.
+t >= 0.1 s; the convergence and contact-validity figures over the whole run. Nothing here
+raises, overflows or warns on a diverged run's huge or non-finite samples: every summary value
+is finite or None.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.analysis.convergence import negative_stretches, safe_rms, settling
 from visforce.estimators.kinematics import StructuralImageJacobian
 
 if TYPE_CHECKING:
@@ -24,9 +27,30 @@ Array = NDArray[np.float64]
 FORCE_WINDOW_START = 1.0  # s
 LAMBDA_WINDOW_START = 0.1  # s
 
-
-def _rms(a: Array) -> float:
-    return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
+#: the summary keys every results table (sweep rows, compare rows) carries, in column order;
+#: a summary without one (a run that never started) gives None
+TABLE_METRICS = (
+    "t_end",
+    "image_error_rms_px",
+    "image_error_max_px",
+    "force_error_rms_N",
+    "force_error_max_N",
+    "lambda_min_N",
+    "constraint_violation_max_m",
+    "torque_max_Nm",
+    "R_angle_max_deg",
+    "lambda_max_N",
+    "lambda_negative_fraction",
+    "lambda_negative_longest_s",
+    "image_settling_time_s",
+    "image_overshoot_px",
+    "image_within_band_fraction",
+    "image_error_final_px",
+    "force_settling_time_s",
+    "force_overshoot_N",
+    "force_within_band_fraction",
+    "force_error_final_N",
+)
 
 
 def _max(a: Array) -> float:
@@ -45,7 +69,14 @@ def lyapunov(log: RunLog, setup: Setup) -> tuple[Array, Array]:
     -------
     V : (N,)
     rhs : (N,) 1/s units of V
+
+    Huge or non-finite samples (a diverged run) give inf or NaN entries, never a warning.
     """
+    with np.errstate(all="ignore"):
+        return _lyapunov(log, setup)
+
+
+def _lyapunov(log: RunLog, setup: Setup) -> tuple[Array, Array]:
     from visforce.control.cheah2010 import Cheah2010Controller  # noqa: PLC0415
 
     N = len(log.t)
@@ -117,52 +148,113 @@ def lyapunov_check(t: Array, V: Array, rhs: Array) -> dict[str, float]:
     """
     if len(t) < 2 or not np.all(np.isfinite(V)):
         return {"ratio": float("nan"), "increases": -1, "steps": 0}
-    dt = np.diff(t)
-    vdot = np.diff(V) / dt
-    r = 0.5 * (rhs[1:] + rhs[:-1])
-    ratio = float(np.sum(np.abs(vdot - r) * dt) / np.sum(np.abs(r) * dt))
-    tol = 1e-12 * np.abs(V[:-1]) + 1e-300
-    increases = int(np.sum(np.diff(V) > tol))
+    with np.errstate(all="ignore"):  # a diverged run: inf / NaN ratio (None in the summary)
+        dt = np.diff(t)
+        vdot = np.diff(V) / dt
+        r = 0.5 * (rhs[1:] + rhs[:-1])
+        ratio = float(np.sum(np.abs(vdot - r) * dt) / np.sum(np.abs(r) * dt))
+        tol = 1e-12 * np.abs(V[:-1]) + 1e-300
+        increases = int(np.sum(np.diff(V) > tol))
     return {"ratio": ratio, "increases": increases, "steps": int(len(dt))}
 
 
 def summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
     """The run's figures (all from the truth), as plain JSON-ready values.
 
-    Keys: status, message, t_end (s), duration (s), image_error_rms_px and image_error_max_px
-    (last half of the scheduled duration), image_error_final_px, force_error_rms_N and
-    force_error_max_N (t >= 1 s), lambda_min_N and lambda_max_N (t >= 0.1 s),
-    constraint_violation_max_m, torque_max_Nm, R_angle_max_deg, lyapunov_ratio,
-    lyapunov_increases, noise_seed.
+    Every float is finite or None (NaN, inf and a missing figure are None), whatever the run did.
+    ``e_x = |x - x_d|`` (px, the true image position) and ``e_F = |lambda - lambda_d|`` (N, the
+    true contact force) at each control sample.
+
+    Keys
+    ----
+    scenario, status, message : str
+    t_end : s, the last logged sample; duration : s, the scheduled duration; samples : int
+    image_error_rms_px, image_error_max_px : px, e_x over the last half of the scheduled duration
+    image_error_final_px : px, e_x at the last sample
+    force_error_rms_N, force_error_max_N : N, lambda - lambda_d over t >= 1 s
+    lambda_min_N, lambda_max_N : N, the true lambda over t >= 0.1 s
+    lambda_negative_fraction : the fraction of all samples (whole run) with the true lambda < 0
+        (the two-sided surface pulls; see the ``surface_pulls`` monitor)
+    lambda_negative_longest_s : s, the longest unbroken stretch of lambda < 0 (0 when none)
+    lambda_negative_stretches : int, how many such stretches
+    image_settling_time_s : s, the first sample time after which e_x stays within
+        ``analysis.image_band_px`` to the end of the (logged) run, as python-control's
+        ``step_info``; 0 if always inside, None if the last sample is outside
+    image_overshoot_px : px, the largest e_x from the first sample inside the band on (how far
+        the error leaves the band again once it has reached it; <= the band if it never leaves);
+        None if it never enters
+    image_within_band_fraction : the fraction of samples with e_x <= the band
+    force_settling_time_s, force_overshoot_N, force_error_final_N, force_within_band_fraction :
+        the same for e_F against ``analysis.force_band_N`` (N); force_error_final_N is e_F at the
+        last sample (the sample at t = 0 has lambda = 0 by design, so e_F starts outside)
+    image_band_px, force_band_N : the bands used (px, N)
+    constraint_violation_max_m : m, max |psi_dist|; torque_max_Nm : N m, max |tau|
+    R_angle_max_deg : deg, max |angle of R|
+    lyapunov_ratio, lyapunov_increases : :func:`lyapunov_check` (where V was computed)
+    noise_seed : int; noise_enabled : bool
     """
+    with np.errstate(all="ignore"):
+        out = _summarize(log, setup)
+    return {k: _json_value(v) for k, v in out.items()}
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, float | np.floating):
+        return float(v) if math.isfinite(float(v)) else None
+    return v
+
+
+def _summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
     t = log.t
+    n = len(t)
     duration = setup.duration
     out: dict[str, Any] = {
         "scenario": setup.scenario.name,
         "status": log.status,
         "message": log.message,
-        "t_end": float(t[-1]) if len(t) else 0.0,
+        "t_end": float(t[-1]) if n else 0.0,
         "duration": duration,
-        "samples": int(len(t)),
+        "samples": int(n),
     }
-    e_img = np.hypot(*(log["x"] - log["x_d"]).T) if len(t) else np.zeros(0)
+    e_img = np.hypot(*(log["x"] - log["x_d"]).T) if n else np.zeros(0)
     half = t >= 0.5 * duration
-    out["image_error_rms_px"] = _rms(e_img[half])
+    out["image_error_rms_px"] = safe_rms(e_img[half])
     out["image_error_max_px"] = _max(e_img[half])
-    out["image_error_final_px"] = float(e_img[-1]) if len(t) else float("nan")
+    out["image_error_final_px"] = float(e_img[-1]) if n else float("nan")
     e_f = log["lam"] - log["lam_d"]
     fw = t >= FORCE_WINDOW_START
-    out["force_error_rms_N"] = _rms(e_f[fw])
+    out["force_error_rms_N"] = safe_rms(e_f[fw])
     out["force_error_max_N"] = _max(np.abs(e_f[fw]))
+    lam = log["lam"]
     lw = t >= LAMBDA_WINDOW_START
-    out["lambda_min_N"] = float(np.min(log["lam"][lw])) if lw.any() else float("nan")
-    out["lambda_max_N"] = float(np.max(log["lam"][lw])) if lw.any() else float("nan")
+    out["lambda_min_N"] = float(np.min(lam[lw])) if lw.any() else float("nan")
+    out["lambda_max_N"] = float(np.max(lam[lw])) if lw.any() else float("nan")
+    neg = negative_stretches(lam, setup.dt)
+    out["lambda_negative_fraction"] = neg["fraction"]
+    out["lambda_negative_longest_s"] = neg["longest"]
+    out["lambda_negative_stretches"] = neg["stretches"]
+    bands = setup.scenario.values["analysis"]
+    img = settling(t, e_img, bands["image_band_px"])
+    out["image_settling_time_s"] = img["settling_time"]
+    out["image_overshoot_px"] = img["overshoot"]
+    out["image_within_band_fraction"] = img["within_band_fraction"]
+    frc = settling(t, np.abs(e_f), bands["force_band_N"])
+    out["force_settling_time_s"] = frc["settling_time"]
+    out["force_overshoot_N"] = frc["overshoot"]
+    out["force_error_final_N"] = frc["final"]
+    out["force_within_band_fraction"] = frc["within_band_fraction"]
+    out["image_band_px"] = bands["image_band_px"]
+    out["force_band_N"] = bands["force_band_N"]
     out["constraint_violation_max_m"] = (
-        float(np.max(np.abs(log["psi_dist"]))) if len(t) else float("nan")
+        float(np.max(np.abs(log["psi_dist"]))) if n else float("nan")
     )
-    out["torque_max_Nm"] = float(np.max(np.abs(log["tau"]))) if len(t) else float("nan")
+    out["torque_max_Nm"] = float(np.max(np.abs(log["tau"]))) if n else float("nan")
     out["R_angle_max_deg"] = (
-        float(np.degrees(np.max(np.abs(log["R_angle"])))) if len(t) else float("nan")
+        float(np.degrees(np.max(np.abs(log["R_angle"])))) if n else float("nan")
     )
     if "V" in log:
         chk = lyapunov_check(t, log["V"], log["V_rhs"])
@@ -170,6 +262,4 @@ def summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
         out["lyapunov_increases"] = chk["increases"]
     out["noise_seed"] = int(setup.scenario.get("sim.seed"))
     out["noise_enabled"] = bool(setup.scenario.get("noise.enabled"))
-    return {
-        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()
-    }
+    return out

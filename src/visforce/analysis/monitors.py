@@ -4,8 +4,17 @@ Each monitor is ``"stop"``, ``"warn"`` or ``"off"`` (keys ``monitors.*``):
 
 - ``diverged``: joint speed or torque beyond set bounds (a non-finite state or torque always stops
   the loop itself with this status);
-- ``contact_lost``: lambda below ``contact_lambda_min`` for longer than ``contact_lost_time``
-  (a one-sided surface cannot pull: the rigid bilateral model is no longer valid);
+- ``contact_lost``: lambda below ``contact_lambda_min`` for ``contact_lost_time`` IN A ROW
+  (a sustained pull: a real tool would have lifted off the surface);
+- ``surface_pulls``: the true lambda < 0 on ``surface_pulls_time`` of the run IN TOTAL (the
+  rigid constraint is two-sided, so it can pull where a real surface cannot: the model is no
+  longer valid). The time is cumulative because a chattering lambda, negative on many short
+  stretches none of which lasts ``contact_lost_time``, breaks the model as much as one long
+  pull and would pass ``contact_lost`` silently. The two split the cases: with the defaults
+  (both 20 ms, ``contact_lambda_min = 0``) a pull that is one unbroken stretch trips both at the
+  same sample and is reported as ``contact_lost`` (it takes precedence at a tie), a pull spread
+  over several stretches trips ``surface_pulls`` first. ``contact_lost`` with a positive
+  ``contact_lambda_min`` is a "contact too light" check that ``surface_pulls`` does not cover;
 - ``singular``: the smallest singular value of J_hat (px/rad) or of J_m_hat (m/rad) below its
   threshold (the inverses of (19) and (23) blow up);
 - ``feature_lost``: the true image leaves ``camera.image_size`` (behind the camera stops the loop);
@@ -15,7 +24,10 @@ Each monitor is ``"stop"``, ``"warn"`` or ``"off"`` (keys ``monitors.*``):
   between consecutive samples) or lies more than ``rotation_max_deg`` from d_hat (SPEC 7).
 
 The monitors are evaluated on the log, which is causal: truncating a finished log at the first
-sample that trips a "stop" monitor gives exactly the log of a run stopped there, for both engines.
+sample that trips a "stop" monitor gives exactly the log of a run stopped there, for both engines
+(every test here decides sample k from samples 0..k only). A diverged run's huge or non-finite
+samples never raise or warn here: a comparison with NaN is false (the monitor does not trip on
+it).
 """
 
 from __future__ import annotations
@@ -26,11 +38,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.analysis.convergence import consecutive_trip, cumulative_trip, negative_stretches
+
 if TYPE_CHECKING:
     from visforce.experiment import Setup
     from visforce.runlog import RunLog
 
 Array = NDArray[np.float64]
+
+
+def _samples(duration: float, dt: float) -> int:
+    """How many samples make ``duration`` (at least one)."""
+    return max(1, int(math.ceil(duration / dt - 1e-9)))
 
 
 def _first(mask: Array) -> int | None:
@@ -59,8 +78,29 @@ def _structural_jacobians(Q: Array, theta: Array) -> Array:
     return J
 
 
+# at a tie (two "stop" monitors tripping at one sample) the earlier name here is reported: the
+# alphabetical order the ties always had, with surface_pulls last (a sustained pull is
+# contact_lost, a diverging run that also pulls is diverged)
+PRECEDENCE = (
+    "contact_lost",
+    "diverged",
+    "feature_lost",
+    "rotation_singular",
+    "singular",
+    "surface_pulls",
+)
+
+
 def trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
-    """For each active monitor that trips: (first sample index, reason)."""
+    """For each active monitor that trips: (first sample index, reason).
+
+    Never warns or raises on huge or non-finite samples (a diverged run's last ones).
+    """
+    with np.errstate(all="ignore"):
+        return _trips(log, setup)
+
+
+def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
     from visforce.estimators.kinematics import StructuralImageJacobian  # noqa: PLC0415
 
     m = setup.scenario.values["monitors"]
@@ -78,19 +118,28 @@ def trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
                 f"|qd| = {qd_max[k]:.4g} rad/s, |tau| = {tau_max[k]:.4g} N m beyond the bounds "
                 f"({m['diverged_qd_max']:g} rad/s, {m['diverged_tau_max']:g} N m)",
             )
+    lam = log["lam"]
     if m["contact_lost"] != "off":
-        low = log["lam"] < m["contact_lambda_min"]
-        need = max(1, int(math.ceil(m["contact_lost_time"] / setup.dt - 1e-9)))
-        run = 0
-        for k in np.flatnonzero(low) if low.any() else []:
-            run = run + 1 if k > 0 and low[k - 1] else 1
-            if run >= need:
-                out["contact_lost"] = (
-                    int(k),
-                    f"lambda < {m['contact_lambda_min']:g} N for {run * setup.dt:.3g} s "
-                    f"(lambda = {log['lam'][k]:.4g} N): the surface would have to pull",
-                )
-                break
+        need = _samples(m["contact_lost_time"], setup.dt)
+        k = consecutive_trip(lam < m["contact_lambda_min"], need)
+        if k is not None:
+            out["contact_lost"] = (
+                k,
+                f"lambda < {m['contact_lambda_min']:g} N for {need * setup.dt:.3g} s in a row "
+                f"(lambda = {lam[k]:.4g} N): the surface would have to pull",
+            )
+    if m["surface_pulls"] != "off":
+        need = _samples(m["surface_pulls_time"], setup.dt)
+        neg = lam < 0.0
+        k = cumulative_trip(neg, need)
+        if k is not None:
+            st = negative_stretches(lam[: k + 1], setup.dt)
+            out["surface_pulls"] = (
+                k,
+                f"lambda < 0 on {need * setup.dt:.3g} s in total, in {st['stretches']} "
+                f"stretch(es) (lambda = {lam[k]:.4g} N, min {float(np.min(lam[: k + 1])):.4g} N): "
+                "the two-sided surface pulls, a real one would let go",
+            )
     if m["singular"] != "off":
         c = setup.controller
         Q = log["q"]
@@ -179,9 +228,14 @@ def apply(log: RunLog, setup: Setup) -> list[dict[str, Any]]:
     """
     modes = setup.scenario.values["monitors"]
     found = trips(log, setup)
-    stops = [(k, name, why) for name, (k, why) in found.items() if modes[name] == "stop"]
+    rank = {name: i for i, name in enumerate(PRECEDENCE)}
+    stops = [
+        (k, rank.get(name, len(rank)), name, why)
+        for name, (k, why) in found.items()
+        if modes[name] == "stop"
+    ]
     if stops:
-        k, name, why = min(stops)
+        k, _, name, why = min(stops)
         if log.status == "completed" or k < len(log.t) - 1:
             n_rows = len(log.t)
             for key, v in list(log.data.items()):

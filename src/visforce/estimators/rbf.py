@@ -23,6 +23,13 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 
+class RBFFitError(np.linalg.LinAlgError):
+    """A least-squares fit of network weights that has no usable solution: the design matrix
+    ``Phi`` (samples x units) is not finite (e.g. ``width**2`` underflows to 0) or the solver
+    fails. A merely rank-deficient design is not an error: ``lstsq`` gives the minimum-norm
+    weights (the default 8 x 5 grid of width 1.8 rad is numerically rank 39 of 40)."""
+
+
 @dataclass(frozen=True)
 class RBFNetwork:
     """Gaussian units on a grid of centres in joint space.
@@ -61,9 +68,26 @@ class RBFNetwork:
         return p, p * (-2.0 / self.width**2) * (d @ np.asarray(qd, float))
 
     def fit(self, samples_q: Array, values: Array, rcond: float = 1e-10) -> Array:
-        """Least-squares weights (N, k) with ``phi(q)^T W ~ values`` at the sample points."""
-        Phi = np.array([self.phi(q) for q in samples_q])
-        W, *_ = np.linalg.lstsq(Phi, values, rcond=rcond)
+        """Least-squares weights (N, k) with ``phi(q)^T W ~ values`` at the sample points.
+
+        Raises
+        ------
+        RBFFitError
+            When the activations at the samples are not finite or the solver fails.
+        """
+        with np.errstate(all="ignore"):
+            Phi = np.array([self.phi(q) for q in samples_q])
+        if not np.all(np.isfinite(Phi)):
+            raise RBFFitError(
+                f"the RBF activations are not finite at the fit samples (width = {self.width:g}"
+                " rad: width**2 underflows or overflows)"
+            )
+        try:
+            W, *_ = np.linalg.lstsq(Phi, values, rcond=rcond)
+        except np.linalg.LinAlgError as exc:
+            raise RBFFitError(f"the RBF least-squares fit failed: {exc}") from exc
+        if not np.all(np.isfinite(W)):
+            raise RBFFitError("the RBF least-squares fit gives non-finite weights")
         return W
 
 

@@ -1,0 +1,244 @@
+"""Helpers of :mod:`visforce.cli`: interrupts, bounds of the options, progress while writing files.
+
+Interrupts: :func:`signals` installs, for one command, a SIGINT and a SIGTERM handler that record
+the interrupt (:func:`interrupted`) and raise ``KeyboardInterrupt`` in the main process; worker
+processes (see :func:`worker_init`) ignore SIGINT so that only the parent handles Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+MAX_RUNS = 10**7
+
+_STATE = {"interrupted": False, "pid": -1}
+
+
+def _handler(signum: int, frame: object) -> None:
+    if os.getpid() != _STATE["pid"]:  # a forked child that kept the handler: just leave
+        os._exit(128 + signum)
+    _STATE["interrupted"] = True
+    raise KeyboardInterrupt
+
+
+def interrupted() -> bool:
+    """True when SIGINT or SIGTERM reached this command (since :func:`signals` was entered)."""
+    return bool(_STATE["interrupted"])
+
+
+def mark_interrupted() -> None:
+    """Record an interrupt that arrived as a bare ``KeyboardInterrupt`` (e.g. from a test)."""
+    _STATE["interrupted"] = True
+
+
+@contextlib.contextmanager
+def signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise ``KeyboardInterrupt`` (main process); restored on exit."""
+    _STATE["interrupted"] = False
+    _STATE["pid"] = os.getpid()
+    old = {}
+    try:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            old[s] = signal.signal(s, _handler)
+    except ValueError:  # not the main thread: keep the defaults
+        pass
+    try:
+        yield
+    finally:
+        _STATE["interrupted"] = False  # the library's own calls after this command start clean
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def worker_init() -> None:
+    """Initializer of worker processes: Ctrl-C goes to the parent only; SIGTERM ends them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def check_runs(runs: int) -> str | None:
+    """The refusal message for ``--runs`` outside 1..10**7, else None."""
+    if not 1 <= runs <= MAX_RUNS:
+        return f"--runs: must be an integer in 1..{MAX_RUNS} (10**7), got {_short(runs)}"
+    return None
+
+
+def check_workers(workers: int) -> str | None:
+    """The refusal message for ``--workers`` outside 1..(CPU count), else None."""
+    n = os.cpu_count() or 1
+    if not 1 <= workers <= n:
+        return (f"--workers: must be an integer in 1..{n} (this machine has {n} CPU"
+                f"{'s' if n > 1 else ''}), got {_short(workers)}")  # fmt: skip
+    return None
+
+
+def parse_controllers(text: str | None, known: tuple[str, ...]) -> tuple[list[str], str | None]:
+    """``--controllers A,B,...`` -> (names, None), or ([], refusal message).
+
+    ``None`` (option absent) means all. An empty list, an empty item (``""``, ``","``,
+    ``"exact,"``), an unknown name or a name given twice is refused.
+    """
+    if text is None:
+        return list(known), None
+    names = [c.strip() for c in text.split(",")]
+    hint = f"known: {', '.join(known)}"
+    if not any(names):
+        return [], f"--controllers: no controller named; {hint}"
+    if not all(names):
+        return [], f"--controllers {_short(text)!r}: an empty name (a stray comma); {hint}"
+    unknown = [c for c in names if c not in known]
+    if unknown:
+        return [], f"--controllers: unknown {', '.join(_short(u) for u in unknown)}; {hint}"
+    dup = sorted({c for c in names if names.count(c) > 1})
+    if dup:
+        return [], f"--controllers: {', '.join(dup)} given twice; {hint}"
+    return names, None
+
+
+def _short(v: object, n: int = 60) -> str:
+    s = str(v)
+    return s if len(s) <= n else s[: n - 3] + "..."
+
+
+class FileProgress:
+    """While files are written into a folder, show ``LABEL 3/7 ...`` on stderr after ~2 s.
+
+    A background thread counts the ``pattern`` files in ``folder`` (it needs no cooperation
+    from the code that writes them). Use as a context manager around the writing.
+    """
+
+    def __init__(
+        self,
+        label: str,
+        folder: Path,
+        total: int | None,
+        pattern: str = "*.png",
+        enabled: bool = True,
+        delay: float = 2.0,
+    ) -> None:
+        self.label, self.folder, self.total, self.pattern = label, Path(folder), total, pattern
+        self.enabled, self.delay = enabled, delay
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._before = self._count()
+        self.shown = False
+
+    def _count(self) -> int:
+        try:
+            return sum(1 for _ in self.folder.glob(self.pattern))
+        except OSError:
+            return 0
+
+    def _line(self, start: float) -> None:
+        n = max(0, self._count() - self._before)
+        of = f"/{self.total}" if self.total else ""
+        el = time.perf_counter() - start
+        sys.stderr.write(f"{self.label} {n}{of} written  elapsed {el:5.1f} s\n")
+        sys.stderr.flush()
+        self.shown = True
+
+    def _watch(self) -> None:
+        start = time.perf_counter()
+        if self._stop.wait(self.delay):
+            return
+        while True:
+            self._line(start)
+            if self._stop.wait(1.0 if sys.stderr.isatty() else 2.0):
+                break
+
+    def __enter__(self) -> FileProgress:
+        if self.enabled:
+            self._thread = threading.Thread(target=self._watch, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+
+
+class Progress:
+    """A one-line progress indicator on stderr for runs that take more than ~2 s."""
+
+    def __init__(self, label: str, enabled: bool = True) -> None:
+        self.label = label
+        self.enabled = enabled
+        self.start = time.perf_counter()
+        self.shown = False
+        self.last = 0.0
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, t: float, duration: float) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        elapsed = now - self.start
+        if elapsed < 2.0 and t < duration:
+            return
+        if not self.shown and t >= duration:
+            return  # finished quickly: nothing to show
+        min_gap = 0.2 if self.tty else 2.0
+        if now - self.last < min_gap and t < duration:
+            return
+        self.last = now
+        frac = min(1.0, t / duration) if duration > 0 else 1.0
+        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        msg = f"\r{self.label} [{bar}] {100 * frac:5.1f}%  t = {t:6.2f} / {duration:.2f} s"
+        msg += f"  elapsed {elapsed:5.1f} s  eta {eta:4.1f} s"
+        sys.stderr.write(msg if self.tty else msg[1:] + "\n")
+        sys.stderr.flush()
+        self.shown = True
+        if t >= duration and self.tty:
+            sys.stderr.write("\n")
+
+
+class Phase:
+    """Which step a long command is in, on stderr every ~2 s once it has taken ~2 s.
+
+    The simulation has its own bar (:class:`Progress`); this covers the steps around it
+    (analysis, writing the log), so that a long run is never silent. The main thread sets the
+    text with :meth:`set`; a background thread prints it while ``quiet()`` is false.
+    """
+
+    def __init__(self, label: str, enabled: bool = True, delay: float = 2.0) -> None:
+        self.label, self.enabled, self.delay = label, enabled, delay
+        self.text = "starting"
+        self.start = time.perf_counter()
+        self.quiet = lambda: False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def set(self, text: str) -> None:
+        """The step now running (shown on the next tick)."""
+        self.text = text
+
+    def _watch(self) -> None:
+        if self._stop.wait(self.delay):
+            return
+        while not self._stop.is_set():
+            if not self.quiet():
+                el = time.perf_counter() - self.start
+                sys.stderr.write(f"{self.label}: {self.text}  elapsed {el:5.1f} s\n")
+                sys.stderr.flush()
+            if self._stop.wait(2.0):
+                break
+
+    def __enter__(self) -> Phase:
+        if self.enabled:
+            self._thread = threading.Thread(target=self._watch, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)

@@ -1,0 +1,346 @@
+"""Whole-scenario checks made before any run: the log's memory, the run's length, the task.
+
+- :func:`log_bytes_estimate`: the memory the run's log and its analysis copies would take;
+  :func:`check_duration` refuses a run shorter than one control period or one whose estimate is
+  over the budget (:data:`DEFAULT_MAX_LOG_BYTES`, or the environment variable
+  ``VISFORCE_MAX_LOG_BYTES``).
+- :func:`check_consistency`: the cross-key checks (masses per link, camera depths, the start
+  point in view, in reach and on the surface, a ``"surface"`` path that can be driven, the path).
+- :func:`path_off_surface`: whether the desired image path x_d(t), back-projected through the true
+  camera, stays on the true surface (within :data:`PATH_TOLERANCE`) over the whole run, sampled
+  every :data:`PATH_CHECK_STEP` and at the end, up to where it leaves the camera's view or the
+  arm's reach (the ``unreachable`` monitor's business). ``task.path_check = "refuse"`` turns a
+  finding into a :class:`~visforce.scenario.ScenarioError` on ``task.image_path`` (exit code 2),
+  ``"warn"`` into a run warning (monitor ``path_off_surface``, see :func:`path_warnings`),
+  ``"off"`` skips it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from visforce.scenario_input import ScenarioError, show
+
+#: Default budget for the log's estimated memory, bytes (4 GiB).
+DEFAULT_MAX_LOG_BYTES = 4 * 2**30
+#: The environment variable that overrides the budget (a number of bytes).
+MAX_LOG_BYTES_ENV = "VISFORCE_MAX_LOG_BYTES"
+#: The log is copied about this many times by the analysis (truncation, metrics, saving).
+ANALYSIS_COPIES = 3
+#: Path check: sampling interval of x_d(t), s, and the allowed distance from the surface, m.
+PATH_CHECK_STEP = 0.01
+PATH_TOLERANCE = 1e-6
+_CHUNK = 200_000  # path samples checked at once (bounded memory for long runs)
+
+
+# --------------------------------------------------------------------------- log memory
+def _rbf_units(v: Mapping[str, Any]) -> int:
+    return int(np.prod([int(c) for c in v["rbf"]["counts"]]))
+
+
+def log_row_floats(values: Mapping[str, Any]) -> dict[str, int]:
+    """Floats per logged row, by column (the simulator's ``cols`` plus the analysis columns).
+
+    Parameters
+    ----------
+    values : mapping, a validated scenario's nested values
+
+    Returns
+    -------
+    dict
+        Column name -> number of float64 entries per control sample.
+    """
+    from visforce.estimators.dynamics import N_THETA_D  # noqa: PLC0415 (light import)
+
+    n = len(values["robot"]["link_lengths"])
+    est = values["estimates"]
+    units = _rbf_units(values) if "rbf" in (est["image_model"], est["normal_model"]) else 0
+    ki = {"structural": 2 * n, "rbf": 2 * n * units, "camera": 0}[est["image_model"]]
+    md = {"structural": 2 * n, "rbf": n * units}[est["normal_model"]]
+    scalars = ("t", "lam", "lam_meas", "lam_d", "dF", "R_angle", "psi_dist", "V", "V_rhs")
+    cols = {k: 1 for k in scalars}
+    cols.update({k: n for k in ("q", "qd", "tau", "s")})
+    cols.update({k: 2 for k in ("x", "x_meas", "xdot", "xdot_meas", "x_d", "xdot_d")})
+    cols.update({"theta_d_hat": N_THETA_D, "theta_f_hat": n, "theta_md_hat": md})
+    cols.update({"theta_ki_hat": ki, "theta_ki_norm": 1, "theta_md_norm": 1})
+    return cols
+
+
+def log_rows(values: Mapping[str, Any]) -> int:
+    """Control samples of the run, ``round(duration / dt)`` with ``dt = 1 / control_rate``
+    (as the simulator counts them), capped at 10^30 for durations beyond any memory."""
+    rows = values["sim"]["duration"] / (1.0 / values["sim"]["control_rate"])
+    if not math.isfinite(rows) or rows > 1e30:
+        return 10**30
+    return int(round(rows))
+
+
+def log_bytes_estimate(values: Mapping[str, Any]) -> int:
+    """Estimated memory of a run's log and its analysis copies, bytes.
+
+    ``rows x 8 bytes x (floats per row) x ANALYSIS_COPIES``, with the floats per row of
+    :func:`log_row_floats` (the RBF models' weight vectors included).
+
+    Parameters
+    ----------
+    values : mapping, a scenario's nested values (their fields already checked)
+
+    Returns
+    -------
+    int, bytes
+    """
+    per_row = 8 * sum(log_row_floats(values).values())
+    return log_rows(values) * per_row * ANALYSIS_COPIES
+
+
+def max_log_bytes() -> int:
+    """The log memory budget, bytes: ``VISFORCE_MAX_LOG_BYTES`` when set, else 4 GiB.
+
+    Raises
+    ------
+    ScenarioError
+        On key ``sim.duration`` when the variable is not a positive number.
+    """
+    text = os.environ.get(MAX_LOG_BYTES_ENV)
+    if text is None or not text.strip():
+        return DEFAULT_MAX_LOG_BYTES
+    try:
+        budget = float(text)
+    except ValueError:
+        budget = float("nan")
+    if not (math.isfinite(budget) and budget > 0):
+        raise ScenarioError(
+            "sim.duration",
+            f"the environment variable {MAX_LOG_BYTES_ENV} must be a positive number of bytes, "
+            f"got {show(text)}",
+        )
+    return int(budget)
+
+
+def _fmt_bytes(b: float) -> str:
+    for unit, size in (("PiB", 2**50), ("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{b / 1024:.3g} KiB"
+
+
+def check_duration(values: Mapping[str, Any]) -> None:
+    """Refuse a run with no control sample, or whose log would not fit the memory budget.
+
+    Raises
+    ------
+    ScenarioError
+        On key ``sim.duration``, stating the control period or the estimated memory, the budget
+        and the longest duration the budget allows at this rate.
+    """
+    duration = values["sim"]["duration"]
+    rate = values["sim"]["control_rate"]
+    dt = 1.0 / rate
+    rows = log_rows(values)
+    if rows < 1:
+        raise ScenarioError(
+            "sim.duration",
+            f"{duration:g} s is shorter than one control period ({dt:g} s at "
+            f"sim.control_rate = {rate:g} Hz): the run would have no sample",
+        )
+    need = log_bytes_estimate(values)
+    budget = max_log_bytes()
+    if need > budget:
+        per_row = need / rows
+        longest = math.floor(budget / per_row) * dt
+        raise ScenarioError(
+            "sim.duration",
+            f"{duration:g} s at {rate:g} Hz is {rows:.4g} samples: its log and analysis copies "
+            f"need about {_fmt_bytes(need)}, over the {_fmt_bytes(budget)} budget "
+            f"({MAX_LOG_BYTES_ENV}); at this rate at most {longest:.4g} s",
+        )
+
+
+# --------------------------------------------------------------------------- the task
+def check_consistency(v: Mapping[str, Any]) -> None:
+    """Cross-key checks: masses per link, camera, reachability, start on the surface, the path.
+
+    Raises
+    ------
+    ScenarioError
+        On the key at fault; ``task.image_path`` when x_d leaves the true surface
+        (:func:`check_path`).
+    """
+    from visforce.experiment import true_camera, true_surface  # noqa: PLC0415 (no cycle at import)
+
+    n = len(v["robot"]["link_lengths"])
+    if len(v["robot"]["link_masses"]) != n:
+        raise ScenarioError("robot.link_masses", f"must have {n} entries (one per link)")
+    cam = true_camera(v)
+    est_f, est_z = v["estimates"]["focal_length"], v["estimates"]["depth"]
+    if est_z <= est_f:
+        raise ScenarioError("estimates.depth", "must exceed estimates.focal_length")
+    if v["camera"]["depth"] <= v["camera"]["focal_length"]:
+        raise ScenarioError("camera.depth", "must exceed camera.focal_length")
+    try:
+        r0 = cam.back_project(v["task"]["image_start"])
+    except ZeroDivisionError:
+        raise ScenarioError("task.image_start", "has no point of the robot plane") from None
+    if not np.all(np.isfinite(r0)) or cam.lens_distance(r0) <= 0:
+        raise ScenarioError("task.image_start", "is not in front of the camera")
+    W, H = v["camera"]["image_size"]
+    u0, v0 = v["task"]["image_start"]
+    if not (0.0 <= u0 <= W and 0.0 <= v0 <= H):
+        raise ScenarioError(
+            "task.image_start",
+            f"({u0:g}, {v0:g}) px is outside the {W:g} x {H:g} image (camera.image_size)",
+        )
+    reach = sum(v["robot"]["link_lengths"])
+    if math.hypot(*r0) > reach or (
+        n == 2
+        and math.hypot(*r0) < abs(v["robot"]["link_lengths"][0] - v["robot"]["link_lengths"][1])
+    ):
+        raise ScenarioError(
+            "task.image_start",
+            f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, outside the arm's reach",
+        )
+    dist = true_surface(v).distance(r0)
+    if abs(dist) > 1e-6:
+        raise ScenarioError(
+            "task.image_start",
+            f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, {dist:.3g} m off the surface "
+            "(the start point must lie on it; check surface.* and camera.*)",
+        )
+    if v["task"]["image_path"] == "surface":
+        from visforce.experiment import image_path  # noqa: PLC0415
+
+        try:
+            image_path(v, cam, r0)
+        except ValueError as exc:
+            raise ScenarioError("task.image_path", f'"surface": {exc}') from None
+    check_path(v)  # x_d on the true surface over the whole run (task.path_check)
+
+
+def check_times(duration: float, step: float = PATH_CHECK_STEP) -> np.ndarray:
+    """The instants the path check samples: every ``step`` from 0, and the end : (N,) s."""
+    t = np.arange(0.0, duration, step)
+    return np.append(t, duration) if t.size == 0 or t[-1] < duration else t
+
+
+def _annulus(values: Mapping[str, Any]) -> tuple[float, float]:
+    """The radii ``(inner, outer)`` m that the arm's tool can reach (as the start check)."""
+    lengths = values["robot"]["link_lengths"]
+    outer = float(sum(lengths))
+    inner = abs(lengths[0] - lengths[1]) if len(lengths) == 2 else 0.0
+    return float(inner), outer
+
+
+def path_off_surface(
+    values: Mapping[str, Any], tolerance: float = PATH_TOLERANCE
+) -> tuple[float, float, str] | None:
+    """Where the desired image path leaves the true surface, if it does.
+
+    x_d(t) is sampled at :func:`check_times`, back-projected through the true camera, and its
+    signed distance ``Psi / |grad Psi|`` to the true surface compared with ``tolerance``. The
+    check covers the run up to the first sample that is behind the lens or outside the arm's
+    reach (from there the ``unreachable`` monitor names the time). A ``"surface"`` path that
+    cannot be continued inside the workspace (no surface point images on its image line: its
+    Newton solve failed, x_d = NaN) is a finding too.
+
+    Parameters
+    ----------
+    values : mapping, a scenario's nested values (fields checked, the start point on the surface)
+    tolerance : float, m
+
+    Returns
+    -------
+    None, or (t, distance, message)
+        The first sample beyond the tolerance (s, m; NaN distance for a path that cannot be
+        continued) and a message that also gives the largest distance found.
+    """
+    from visforce.experiment import image_path, true_camera, true_surface  # noqa: PLC0415
+    from visforce.trajectory import surface_terms  # noqa: PLC0415
+
+    cam = true_camera(values)
+    surf = true_surface(values)
+    path = image_path(values, cam)
+    inner, outer = _annulus(values)
+    times = check_times(values["sim"]["duration"])
+    first = None  # (t, dist, x, r) of the first sample beyond the tolerance
+    worst = (0.0, 0.0)  # (t, dist) of the largest distance checked
+    lost_at = None  # t where a "surface" path could not be continued inside the workspace
+    for lo in range(0, times.size, _CHUNK):
+        t = times[lo : lo + _CHUNK]
+        with np.errstate(all="ignore"):
+            x, _, _ = path.samples(t)
+            r = cam.back_project(x.T)
+            den = cam.lens_distance(r)
+            psi, gx, gy = surface_terms(surf, r[0], r[1])[:3]
+            dist = np.abs(psi / np.hypot(gx, gy))
+            rho = np.hypot(r[0], r[1])
+        lost = ~np.all(np.isfinite(x), axis=1)
+        inside = ~lost & (den > 0) & (rho <= outer) & (rho >= inner)
+        end = t.size if np.all(inside) else int(np.argmin(inside))  # first sample not inside
+        if end > 0:
+            d = np.where(np.isfinite(dist[:end]), dist[:end], np.inf)
+            k = int(np.argmax(d))
+            if d[k] > worst[1]:
+                worst = (float(t[k]), float(d[k]))
+            bad = ~(dist[:end] <= tolerance)
+            if first is None and np.any(bad):
+                k = int(np.argmax(bad))
+                first = (float(t[k]), float(dist[k]), x[k], r[:, k])
+        if end < t.size:  # out of view or reach from here: the unreachable monitor's business
+            lost_at = float(t[end]) if lost[end] and hasattr(path, "axis") else None
+            break
+    if first is not None:
+        t_bad, d_bad, x_bad, r_bad = first
+        msg = (
+            f"x_d leaves the true surface at t = {t_bad:.3f} s: x_d = ({x_bad[0]:.1f}, "
+            f"{x_bad[1]:.1f}) px back-projects to r = ({r_bad[0]:.4g}, {r_bad[1]:.4g}) m, "
+            f"{d_bad:.3g} m off it (tolerance {tolerance:g} m; at most {worst[1]:.3g} m, at "
+            f't = {worst[0]:.3f} s); set task.image_path = "surface" to follow the surface\'s '
+            'image, or task.path_check = "warn" / "off"'
+        )
+        return t_bad, d_bad, msg
+    if lost_at is not None:
+        axis = getattr(path, "axis", 0)
+        w = path.start[axis] + getattr(path, "rate", 0.0) * lost_at
+        msg = (
+            f"the path along the surface's image cannot be continued at t = {lost_at:.3f} s: "
+            f"no point of the surface in front of the lens images at {'xy'[axis]} = {w:.1f} px "
+            "(check task.image_velocity and sim.duration)"
+        )
+        return lost_at, float("nan"), msg
+    return None
+
+
+def check_path(values: Mapping[str, Any]) -> None:
+    """``task.path_check = "refuse"``: refuse a path that leaves the true surface.
+
+    Raises
+    ------
+    ScenarioError
+        On key ``task.image_path``, saying when and by how much.
+    """
+    if values["task"].get("path_check", "refuse") != "refuse":
+        return
+    found = path_off_surface(values)
+    if found is not None:
+        raise ScenarioError("task.image_path", found[2])
+
+
+def path_warnings(values: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """``task.path_check = "warn"``: the finding as a run warning (else an empty list).
+
+    Returns
+    -------
+    list of dict
+        ``[{"monitor": "path_off_surface", "t": s, "message": str}]`` or ``[]``.
+    """
+    if values["task"].get("path_check", "refuse") != "warn":
+        return []
+    found = path_off_surface(values)
+    if found is None:
+        return []
+    return [{"monitor": "path_off_surface", "t": found[0], "message": found[2]}]
