@@ -11,7 +11,7 @@ from visforce.scenario import load_scenario
 @pytest.fixture(scope="session")
 def planar_noisefree():
     """The paper's IV-A run with noise off, every other default as shipped (10 s)."""
-    log, summary = run(load_scenario("planar", ["noise.enabled=false"]))
+    log, summary = run(load_scenario("planar", ["noise.enabled=false"]), engine="fast")
     return log, summary
 
 

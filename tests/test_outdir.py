@@ -77,18 +77,26 @@ def test_sweep_into_a_runs_folder_is_refused_and_leaves_it_whole(tmp_path, capsy
     assert _manifest(tmp_path)["command"] == "sweep"
 
 
-def test_foreign_files_refuse_and_force_keeps_them(tmp_path, capsys):
+def test_foreign_files_are_kept_and_refused_only_where_they_would_be_overwritten(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("mine")
-    assert main([*RUN, "--out", str(tmp_path), "--no-figures"]) == 2
-    assert "notes.txt" in capsys.readouterr().err
-    assert _files(tmp_path) == {"notes.txt"}
-    assert main([*RUN, "--out", str(tmp_path), "--no-figures", "--force"]) == 0
+    assert main([*RUN, "--out", str(tmp_path), "--no-figures"]) == 0
     assert "notes.txt" in capsys.readouterr().err  # the warning names what stays
     assert (tmp_path / "notes.txt").read_text() == "mine"
-    # a second --force run still never deletes it, and lists only its own files
-    assert main([*RUN, "--out", str(tmp_path), "--force", "--no-figures"]) == 0
-    assert (tmp_path / "notes.txt").read_text() == "mine"
     assert "notes.txt" not in _manifest(tmp_path)["files"]
+    # a file of the user's under a name the run writes is in the way: refused, --force replaces it
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    (other / "summary.json").write_text("{}")
+    assert main([*RUN, "--out", str(other), "--no-figures"]) == 2
+    assert "summary.json" in capsys.readouterr().err
+    assert (other / "summary.json").read_text() == "{}"
+    assert main([*RUN, "--out", str(other), "--no-figures", "--force"]) == 0
+    assert (other / "notes.txt").read_text() == "mine"
+    assert json.loads((other / "summary.json").read_text())["status"] == "completed"
+    # a second run still never deletes it, and lists only its own files
+    assert main([*RUN, "--out", str(tmp_path), "--no-figures"]) == 0
+    assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
 def test_a_folder_in_use_is_refused_at_once(tmp_path, capsys):

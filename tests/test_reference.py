@@ -1,4 +1,5 @@
-"""Golden-file test against the independent reference implementation (shared/reference).
+"""Golden-file test against the independent reference implementation (its file and README are
+copied into tests/data/, so that a clone of the project runs it).
 
 The reference ran the same equations and the same timing conventions (SPEC section 1, 4). Both
 are double-precision implementations of the same explicit schedule, so they can only differ by
@@ -15,10 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# shared/ lies beside the project's root, for developers and in CI
-REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "planar_noisefree.npz"
-
-pytestmark = pytest.mark.skipif(not REF.exists(), reason="shared/reference not available")
+REF = Path(__file__).resolve().parent / "data" / "planar_noisefree.npz"
 
 KEYS_RTOL = {
     "q": 1e-7,
@@ -43,9 +41,19 @@ def ref():
         return {k: z[k] for k in z.files}
 
 
+@pytest.fixture(scope="module")
+def planar_readable():
+    """The same run on the readable engine (the law as written, no compiled transcription)."""
+    from visforce.experiment import run
+    from visforce.scenario import load_scenario
+
+    return run(load_scenario("planar", ["noise.enabled=false"]), engine="readable")
+
+
+@pytest.mark.parametrize("engine", ["fast", "readable"])
 @pytest.mark.parametrize("key", sorted(KEYS_RTOL))
-def test_matches_reference_sample_by_sample(planar_noisefree, ref, key):
-    log, _ = planar_noisefree
+def test_matches_reference_sample_by_sample(planar_noisefree, planar_readable, ref, key, engine):
+    log, _ = planar_noisefree if engine == "fast" else planar_readable
     idx = np.rint(ref["t"] / 1e-3).astype(int)
     ours = log[key][idx]
     theirs = ref[key]
@@ -54,7 +62,7 @@ def test_matches_reference_sample_by_sample(planar_noisefree, ref, key):
 
 
 def test_reference_figures(planar_noisefree, ref):
-    """The numbers quoted in shared/reference/README.md and SPEC section 7."""
+    """The numbers quoted in the reference's README (tests/data/README_reference.md) and SPEC 7."""
     log, summary = planar_noisefree
     assert summary["image_error_rms_px"] == pytest.approx(19.49, abs=0.01)
     assert summary["image_error_max_px"] == pytest.approx(23.4, abs=0.05)

@@ -111,7 +111,7 @@ def test_leaving_the_workspace_is_left_to_the_unreachable_monitor():
 def test_a_surface_path_that_cannot_be_continued_is_refused(monkeypatch):
     """A path whose Newton solve fails inside the workspace (x_d = NaN from t = 0.03 s) is a
     finding on task.image_path, with the time."""
-    import visforce.experiment as experiment
+    import visforce.world as experiment
 
     real = experiment.image_path
 

@@ -130,7 +130,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     with _open_out(args, "run", scenario.name) as od:
         out = od.path
         bar = _Progress(f"{scenario.name}", enabled=not args.quiet)
-        phase = cs.Phase(scenario.name, enabled=not args.quiet)
+        phase = cs.Phase(scenario.name, enabled=not args.quiet, delay=2.5)  # after the bar
         phase.quiet = lambda: phase.text == "simulating" and bar.shown  # the bar speaks
 
         def progress(t: float, duration: float) -> None:

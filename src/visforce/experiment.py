@@ -9,7 +9,6 @@ computes it here and hands it to the controller explicitly.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,7 +39,7 @@ from visforce.estimators.kinematics import (
     StructuralImageJacobian,
     StructuralNormalError,
 )
-from visforce.estimators.rbf import RBFFitError, RBFImageJacobian, RBFNetwork, RBFNormalError
+from visforce.estimators.rbf import RBFFitError, RBFImageJacobian, RBFNormalError
 from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.runlog import RunLog
@@ -48,98 +47,28 @@ from visforce.scenario import Scenario, revalidate
 from visforce.sensors import Sensors
 from visforce.setup_faults import SetupFault, not_started
 from visforce.simulate import ProgressCallback, simulate
-from visforce.surface import PlaneSurface, SineSurface, Surface
+from visforce.surface import PlaneSurface
 from visforce.task_checks import path_warnings
-from visforce.trajectory import ForceProfile, LinearImagePath, SurfaceImagePath, TaskReference
+from visforce.trajectory import ForceProfile, TaskReference
+from visforce.world import (
+    Setup,
+    Truth,
+    estimated_camera,
+    estimated_surface,
+    image_path,
+    rbf_network,
+    true_arm,
+    true_camera,
+    true_surface,
+)
 
 Array = NDArray[np.float64]
 
-
-# --------------------------------------------------------------------------- truth
-def true_surface(v: Mapping[str, Any]) -> Surface:
-    """The true constraint surface of a scenario."""
-    s = v["surface"]
-    if s["kind"] == "plane":
-        return PlaneSurface(gamma_s=s["gamma_s"], c=s["c"])
-    if s["kind"] == "sine":
-        return SineSurface(a=s["a"], b=s["b"])
-    raise ValueError(f"unknown surface kind {s['kind']!r}")
-
-
-def true_camera(v: Mapping[str, Any]) -> Camera:
-    """The true camera of a scenario."""
-    c = v["camera"]
-    return Camera(
-        focal_length=c["focal_length"],
-        depth=c["depth"],
-        pixel_scale=tuple(c["pixel_scale"]),
-        principal_point=tuple(c["principal_point"]),
-        axis_point=tuple(c["axis_point"]),
-        tilt_deg=c["tilt_deg"],
-    )
-
-
-def true_arm(v: Mapping[str, Any]) -> PlanarArm:
-    """The true arm of a scenario."""
-    r = v["robot"]
-    return PlanarArm(
-        link_lengths=np.array(r["link_lengths"]),
-        link_masses=np.array(r["link_masses"]),
-        com_fractions=np.array(r["com_fractions"]),
-        joint_friction=r["joint_friction"],
-        gravity=r["gravity"],
-    )
-
-
-@dataclass(frozen=True)
-class Truth:
-    """The true parameter vectors, for analysis only (NaN where no constant vector exists)."""
-
-    theta_d: Array
-    theta_f: Array
-    theta_md: Array
-    theta_ki: Array
-
-
-@dataclass
-class Setup:
-    """Everything one run needs, built from a scenario."""
-
-    scenario: Scenario
-    plant: ConstrainedPlant
-    camera: Camera
-    sensors: Sensors
-    controller: Any  # Cheah2010Controller or a baseline from visforce.control.baselines
-    reference: TaskReference
-    q0: Array
-    qd0: Array
-    duration: float
-    dt: float
-    substeps: int
-    truth: Truth
-
-
-def estimated_camera(v: Mapping[str, Any]) -> Camera:
-    """The camera the controller believes in (``estimates.*``)."""
-    e = v["estimates"]
-    return Camera(
-        focal_length=e["focal_length"],
-        depth=e["depth"],
-        pixel_scale=tuple(e["pixel_scale"]),
-        principal_point=tuple(e["principal_point"]),
-        axis_point=tuple(e["axis_point"]),
-        tilt_deg=e["tilt_deg"],
-    )
-
-
-def estimated_surface(v: Mapping[str, Any]) -> Surface:
-    """The controller's fixed surface estimate (it gives d_hat)."""
-    est = v["estimates"]
-    if v["surface"]["kind"] == "plane":
-        return PlaneSurface(gamma_s=est["gamma_s"], c=v["surface"]["c"])
-    if v["surface"]["kind"] == "sine":
-        return SineSurface(a=est["a"], b=est["b"])
-    raise ValueError(f"unknown surface kind {v['surface']['kind']!r}")
+__all__ = [
+    "ENGINES", "Setup", "Truth", "build", "estimated_camera", "estimated_surface",
+    "fit_rbf_image_jacobian", "image_path", "rbf_network", "run", "true_arm", "true_camera",
+    "true_parameters", "true_surface",
+]  # fmt: skip
 
 
 def build(scenario: Scenario) -> Setup:
@@ -283,14 +212,6 @@ def build(scenario: Scenario) -> Setup:
     )
 
 
-def rbf_network(v: Mapping[str, Any]) -> RBFNetwork:
-    """The Gaussian RBF layout of the scenario's ``rbf`` section."""
-    r = v["rbf"]
-    lows = [r["q1_range"][0], r["q2_range"][0]]
-    highs = [r["q1_range"][1], r["q2_range"][1]]
-    return RBFNetwork.grid(lows, highs, [int(c) for c in r["counts"]], r["width"])
-
-
 def fit_rbf_image_jacobian(
     model: RBFImageJacobian, v: Mapping[str, Any], theta_ki0: Array, points: int = 21
 ) -> Array:
@@ -303,36 +224,6 @@ def fit_rbf_image_jacobian(
     structural = StructuralImageJacobian(2)
     J = np.array([structural.jacobian(q, theta_ki0) for q in Q])
     return model.fit(Q, J)
-
-
-def image_path(
-    v: Mapping[str, Any], cam: Camera, r0: Array | None = None
-) -> LinearImagePath | SurfaceImagePath:
-    """The desired image path of a scenario.
-
-    ``task.image_path = "line"``: ``x_d = image_start + image_velocity t``. ``"surface"``: the
-    image of the true surface (any kind, planes included) from ``image_start``, driven along image
-    x at ``image_velocity[0]`` px/s, or along image y at ``image_velocity[1]`` where
-    ``image_velocity[0] = 0`` or the surface's image is vertical (see
-    :class:`~visforce.trajectory.SurfaceImagePath`).
-
-    Parameters
-    ----------
-    v : mapping, the scenario's values
-    cam : Camera, the true camera
-    r0 : (2,) m, unused (kept for callers of the older signature)
-
-    Raises
-    ------
-    ValueError
-        When a ``"surface"`` path can be driven along neither image axis at the start.
-    """
-    task = v["task"]
-    if task["image_path"] == "line":
-        return LinearImagePath(tuple(task["image_start"]), tuple(task["image_velocity"]))
-    return SurfaceImagePath(
-        cam, true_surface(v), tuple(task["image_start"]), tuple(task["image_velocity"])
-    )
 
 
 def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:

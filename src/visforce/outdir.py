@@ -24,10 +24,12 @@ What a command does with a folder that already holds something (the policy):
   written by a visforce older than the manifest counts as that command's when every file in it is
   one of that command's output names (``summary.json``, ``log.npz``, ``scenario.toml``,
   ``figures/*.png`` for ``run``; ...);
-- a folder holding the outputs of **another** command (a sweep into a run's folder), or any file
-  visforce did not write, is refused with exit code 2 and a message saying what is there; with
-  ``force=True`` (``--force``) the previous visforce outputs are removed and the foreign files
-  stay, named in a warning.
+- a folder holding the outputs of **another** command (a sweep into a run's folder), or a file
+  visforce did not write under a name this command writes (a ``summary.json`` of your own), is
+  refused with exit code 2 and a message saying what is there; with ``force=True`` (``--force``)
+  the previous visforce outputs are removed and such files overwritten;
+- any other file visforce did not write (your notes, a redirected ``stdout``) is kept, never
+  deleted, and named in a warning on stderr.
 
 Only files that the manifest lists (or, for an old folder, that carry a visforce output name) are
 ever deleted; directories are removed only when deleting left them empty.
@@ -264,19 +266,19 @@ class OutDir:
         self._lock()
         try:
             kind, ours, foreign = self._previous()
-            if (ours and kind != self.command or foreign) and not self.force:
+            # a foreign file is in the way only where this command would write over it
+            collide = [
+                f for f in foreign if _matches(f, list(LEGACY_OUTPUTS.get(self.command, ())))
+            ]
+            other = bool(ours) and kind != self.command
+            if (other or collide) and not self.force:
                 what = []
-                if ours:
+                if other:
                     what.append(f"the outputs of 'visforce {kind}' ({_describe(ours)})")
-                if foreign:
-                    what.append(f"{len(foreign)} file(s) visforce did not write "
-                                f"({_describe(foreign)})")  # fmt: skip
-                hint = (
-                    "--force replaces visforce's outputs (files visforce did not write are kept)"
-                    if ours
-                    else "choose an empty or new folder, or --force to write beside them "
-                    "(they are kept)"
-                )
+                if collide:
+                    what.append(f"{len(collide)} file(s) visforce did not write that this "
+                                f"command would overwrite ({_describe(collide)})")  # fmt: skip
+                hint = "--force replaces them (other files visforce did not write are kept)"
                 raise self._refuse(f"holds {' and '.join(what)}; {hint}")
             self._remove(ours)
             self._foreign = foreign

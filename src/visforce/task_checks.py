@@ -171,7 +171,7 @@ def check_consistency(v: Mapping[str, Any]) -> None:
         On the key at fault; ``task.image_path`` when x_d leaves the true surface
         (:func:`check_path`).
     """
-    from visforce.experiment import true_camera, true_surface  # noqa: PLC0415 (no cycle at import)
+    from visforce.world import true_camera, true_surface  # noqa: PLC0415 (light import)
 
     n = len(v["robot"]["link_lengths"])
     if len(v["robot"]["link_masses"]) != n:
@@ -212,7 +212,7 @@ def check_consistency(v: Mapping[str, Any]) -> None:
             "(the start point must lie on it; check surface.* and camera.*)",
         )
     if v["task"]["image_path"] == "surface":
-        from visforce.experiment import image_path  # noqa: PLC0415
+        from visforce.world import image_path  # noqa: PLC0415
 
         try:
             image_path(v, cam, r0)
@@ -258,8 +258,8 @@ def path_off_surface(
         The first sample beyond the tolerance (s, m; NaN distance for a path that cannot be
         continued) and a message that also gives the largest distance found.
     """
-    from visforce.experiment import image_path, true_camera, true_surface  # noqa: PLC0415
     from visforce.trajectory import surface_terms  # noqa: PLC0415
+    from visforce.world import image_path, true_camera, true_surface  # noqa: PLC0415
 
     cam = true_camera(values)
     surf = true_surface(values)

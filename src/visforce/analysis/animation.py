@@ -115,7 +115,7 @@ def _desired_points(values: Mapping[str, Any], x_d: Array | None) -> Array | Non
     """x_d back-projected onto the robot plane through the true camera, or ``None``."""
     if x_d is None:
         return None
-    from visforce.experiment import true_camera  # noqa: PLC0415
+    from visforce.world import true_camera  # noqa: PLC0415
 
     try:
         cam = true_camera(values)
@@ -204,7 +204,7 @@ def save_animation(
     pad = 0.12 * max(float(np.max(hi - lo)), 0.1)
     box = (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
 
-    from visforce.experiment import true_surface  # noqa: PLC0415
+    from visforce.world import true_surface  # noqa: PLC0415
 
     surface = true_surface(values)
     lam = np.asarray(log["lam"], float).reshape(-1) if "lam" in log else None

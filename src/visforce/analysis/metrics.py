@@ -19,8 +19,8 @@ from visforce.analysis.convergence import negative_stretches, safe_rms, settling
 from visforce.estimators.kinematics import StructuralImageJacobian
 
 if TYPE_CHECKING:
-    from visforce.experiment import Setup
     from visforce.runlog import RunLog
+    from visforce.world import Setup
 
 Array = NDArray[np.float64]
 

@@ -41,8 +41,8 @@ from numpy.typing import NDArray
 from visforce.analysis.convergence import consecutive_trip, cumulative_trip, negative_stretches
 
 if TYPE_CHECKING:
-    from visforce.experiment import Setup
     from visforce.runlog import RunLog
+    from visforce.world import Setup
 
 Array = NDArray[np.float64]
 

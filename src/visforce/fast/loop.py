@@ -171,7 +171,7 @@ def simulate_fast(setup, duration: float | None = None, progress=None, chunk: in
 
     Parameters
     ----------
-    setup : visforce.experiment.Setup
+    setup : visforce.world.Setup
     duration : float, s, optional
         Defaults to the setup's.
     progress : callable(t, duration), optional
