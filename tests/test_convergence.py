@@ -237,3 +237,15 @@ def test_a_diverged_run_summarises_without_warnings(overrides):
         _, s = run(load_scenario("planar", [*overrides, "sim.duration=0.5"]))
     assert s["status"] == "diverged"
     _all_finite_or_none(s)
+
+
+def test_a_run_stopped_early_has_no_settling_time():
+    """Settling means staying in the band to the end of the schedule: a stopped run cannot say."""
+    from visforce.experiment import run as _run
+    from visforce.scenario import load_scenario as _load
+
+    _, s = _run(_load("planar", ["task.force_mean=2", "task.force_amplitude=5",
+                                 "noise.enabled=false", "sim.duration=3"]))  # fmt: skip
+    assert s["status"] in ("surface_pulls", "contact_lost")  # the force reference dips below 0
+    assert s["image_settling_time_s"] is None and s["force_settling_time_s"] is None
+    assert s["image_error_final_px"] is not None  # the error where it stopped is still reported

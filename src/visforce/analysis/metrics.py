@@ -179,7 +179,8 @@ def summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
     lambda_negative_stretches : int, how many such stretches
     image_settling_time_s : s, the first sample time after which e_x stays within
         ``analysis.image_band_px`` to the end of the (logged) run, as python-control's
-        ``step_info``; 0 if always inside, None if the last sample is outside
+        ``step_info``; 0 if always inside, None if the last sample is outside or the run did not
+        complete (a run stopped early says nothing of the rest of the schedule)
     image_overshoot_px : px, the largest e_x from the first sample inside the band on (how far
         the error leaves the band again once it has reached it; <= the band if it never leaves);
         None if it never enters
@@ -247,6 +248,9 @@ def _summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
     out["force_overshoot_N"] = frc["overshoot"]
     out["force_error_final_N"] = frc["final"]
     out["force_within_band_fraction"] = frc["within_band_fraction"]
+    if log.status != "completed":  # "stays within the band to the end" needs the whole run
+        for key in ("image_settling_time_s", "force_settling_time_s"):
+            out[key] = None
     out["image_band_px"] = bands["image_band_px"]
     out["force_band_N"] = bands["force_band_N"]
     out["constraint_violation_max_m"] = (
