@@ -219,3 +219,17 @@ def test_two_runs_started_together_never_mix_one_folder(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert load_scenario(tmp_path / "scenario.toml").get("sim.seed") == summary["noise_seed"]
     assert _manifest(tmp_path)["status"] == "completed"
+
+
+def test_plot_adds_its_files_to_the_runs_manifest(tmp_path, capsys):
+    """A GIF drawn later by `visforce plot` is the run's own: a rerun replaces it, never warns."""
+    assert main([*RUN, "--out", str(tmp_path), "--no-figures"]) == 0
+    assert main(["plot", str(tmp_path), "--animate", "--quiet"]) == 0
+    files = _manifest(tmp_path)["files"]
+    assert "figures/animation.gif" in files and "figures/fig4_image_errors.png" in files
+    capsys.readouterr()
+    assert main([*RUN, "--out", str(tmp_path), "--no-figures"]) == 0
+    assert "did not write" not in capsys.readouterr().err
+    assert not (tmp_path / "figures").exists()  # the rerun removed the redrawn figures
+    with OutDir(tmp_path, "run"):  # a folder in use is refused
+        assert main(["plot", str(tmp_path), "--quiet"]) == 2

@@ -349,3 +349,52 @@ class OutDir:
         """Print the folder's warnings (foreign files kept) to ``stream`` (stderr)."""
         for w in self.warnings:
             print(f"visforce: warning: {w}", file=stream or sys.stderr)
+
+
+@contextlib.contextmanager
+def adopting(folder: str | os.PathLike[str]) -> Any:
+    """Write extra files into a folder another command owns (``visforce plot`` redrawing a run's
+    figures): hold its lock meanwhile, then enter the files in its manifest, so that the owner's
+    next rerun removes them as its own and no later command takes them for foreign files.
+
+    Yields a function ``add(paths)`` to call with the files written (paths outside the folder
+    are ignored). A folder without a manifest is used as it is; a folder in use is refused.
+
+    Raises
+    ------
+    OutDirError
+        When another command holds the folder's lock.
+    """
+    path = Path(folder)
+    manifest = path / MANIFEST
+    if not manifest.is_file():
+        yield lambda paths: None
+        return
+    fd = os.open(path / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise OutDirError(
+                f"{str(path)!r}: in use by another visforce command; try again when it ends"
+            ) from None
+        added: list[str] = []
+
+        def add(paths: Any) -> None:
+            for p in paths:
+                with contextlib.suppress(ValueError):
+                    added.append(Path(p).resolve().relative_to(path.resolve()).as_posix())
+
+        yield add
+        if added:
+            try:
+                m = json.loads(manifest.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                return
+            files = [str(f) for f in m.get("files", [])]
+            m["files"] = files + [f for f in added if not _matches(f, files)]
+            atomic_write_text(manifest, json.dumps(m, indent=2) + "\n")
+    finally:
+        with contextlib.suppress(OSError):
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)

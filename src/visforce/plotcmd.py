@@ -152,19 +152,24 @@ def plot_compare(cmp_dir: Path, out_dir: Path) -> Path:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """``visforce plot``: see the module docstring."""
+    from visforce.outdir import OutDirError, adopting  # noqa: PLC0415
+
     folder = Path(args.dir)
     try:
         if not folder.is_dir():
             raise PlotError(f"{folder}: no such folder")
-        if (folder / "compare.json").is_file() and not (folder / "log.npz").is_file():
-            out = Path(args.out) if args.out else folder
-            written = [plot_compare(folder, out)]
-            notes = ["--animate: a compare folder has no single run; animate DIR/<controller>"
-                     ] if args.animate else []  # fmt: skip
-        else:
-            out = Path(args.out) if args.out else folder / "figures"
-            written, notes = plot_run(folder, out, animate=args.animate)
-    except PlotError as exc:
+        # the redrawn files join the run's manifest: its next rerun replaces them as its own
+        with adopting(folder) as add:
+            if (folder / "compare.json").is_file() and not (folder / "log.npz").is_file():
+                out = Path(args.out) if args.out else folder
+                written = [plot_compare(folder, out)]
+                notes = ["--animate: a compare folder has no single run; animate DIR/<controller>"
+                         ] if args.animate else []  # fmt: skip
+            else:
+                out = Path(args.out) if args.out else folder / "figures"
+                written, notes = plot_run(folder, out, animate=args.animate)
+            add(written)
+    except (PlotError, OutDirError) as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for note in notes:
