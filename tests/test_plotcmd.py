@@ -69,7 +69,7 @@ def test_plot_reads_a_scenario_of_an_older_schema(run_dir, tmp_path, capsys):
     assert len(kept) < len(lines)
     (old / "scenario.toml").write_text("\n".join(kept) + "\n")
     assert main(["plot", str(old), "--quiet"]) == 0
-    assert "does not validate" in capsys.readouterr().err
+    assert "does not validate" not in capsys.readouterr().err  # a missing key takes its default
     for name in FIGURE_NAMES:
         assert (old / "figures" / name).read_bytes() == (run_dir / "figures" / name).read_bytes()
 

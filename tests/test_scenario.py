@@ -136,9 +136,8 @@ def test_unknown_key_suggests_the_right_one():
 def test_missing_key_and_bad_file(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(load_scenario("planar").to_toml().replace("alpha = 0.42\n", ""))
-    with pytest.raises(ScenarioError) as info:
-        load_scenario(p)
-    assert info.value.key == "gains.alpha"
+    assert load_scenario(p).get("gains.alpha") == SCHEMA["gains.alpha"].default  # a missing key
+    # takes its default (tests/test_scenario_defaults.py)
     p.write_text("[sim\nduration = ")
     with pytest.raises(ScenarioError, match="not valid TOML"):
         load_scenario(p)

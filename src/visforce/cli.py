@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import platform
 import sys
@@ -47,12 +46,7 @@ EXIT_INTERRUPTED = 130
 _Progress = cs.Progress  # the run's progress line (moved to cli_support)
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, float):
-        return f"{v:.4g}" if math.isfinite(v) else str(v)
-    return str(v)
+_fmt = cs.fmt_value
 
 
 def print_summary(summary: dict[str, Any], out: Path) -> None:
@@ -121,7 +115,7 @@ def _save_run_figures(data: dict, folder: Path, quiet: bool, scenario: Any = Non
 def cmd_run(args: argparse.Namespace) -> int:
     """``visforce run``."""
     try:
-        scenario = load_scenario(args.scenario, _overrides(args))
+        scenario = load_scenario(args.scenario, cs.scenario_overrides(args))
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -193,15 +187,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_OK if log.completed else EXIT_STOPPED
 
 
-def _overrides(args: argparse.Namespace) -> list[str]:
-    overrides: list[str] = list(args.set or [])
-    if args.seed is not None:
-        overrides.append(f"sim.seed={args.seed}")
-    if args.duration is not None:
-        overrides.append(f"sim.duration={args.duration}")
-    return overrides
-
-
 def cmd_compare(args: argparse.Namespace) -> int:
     """``visforce compare``."""
     from visforce.compare import CONTROLLERS, run_compare  # noqa: PLC0415
@@ -211,7 +196,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"visforce: error: {why}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        scenario = load_scenario(args.scenario, _overrides(args))
+        scenario = load_scenario(args.scenario, cs.scenario_overrides(args))
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -257,7 +242,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         grids = [parse_grid(g) for g in args.grid or []]
         check_design(varies, grids)
         total_why = cs.check_runs(runs * grid_points(grids))
-        scenario = load_scenario(args.scenario, _overrides(args))
+        scenario = load_scenario(args.scenario, cs.scenario_overrides(args))
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -407,6 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.set_defaults(func=cmd_sweep)
     __import__("visforce.tunecmd", fromlist=["add_parser"]).add_parser(sub)  # visforce tune
     __import__("visforce.plotcmd", fromlist=["add_parser"]).add_parser(sub)  # visforce plot
+    __import__("visforce.scenariocmd", fromlist=["x"]).add_show_parser(sub)  # visforce show
+    __import__("visforce.scenariocmd", fromlist=["x"]).add_init_parser(sub)  # visforce init
     return p
 
 

@@ -1,4 +1,5 @@
-"""Helpers of :mod:`visforce.cli`: interrupts, bounds of the options, progress while writing files.
+"""Helpers of :mod:`visforce.cli`: interrupts, bounds of the options, progress while writing files,
+the ``--set``/``--seed``/``--duration`` overrides and the summary's number format.
 
 Interrupts: :func:`signals` installs, for one command, a SIGINT and a SIGTERM handler that record
 the interrupt (:func:`interrupted`) and raise ``KeyboardInterrupt`` in the main process; worker
@@ -7,7 +8,9 @@ processes (see :func:`worker_init`) ignore SIGINT so that only the parent handle
 
 from __future__ import annotations
 
+import argparse
 import contextlib
+import math
 import os
 import signal
 import sys
@@ -61,6 +64,25 @@ def worker_init() -> None:
     """Initializer of worker processes: Ctrl-C goes to the parent only; SIGTERM ends them."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def scenario_overrides(args: argparse.Namespace) -> list[str]:
+    """A command's ``--set`` texts, then ``--seed`` and ``--duration`` as ``--set`` texts."""
+    overrides: list[str] = list(args.set or [])
+    if args.seed is not None:
+        overrides.append(f"sim.seed={args.seed}")
+    if args.duration is not None:
+        overrides.append(f"sim.duration={args.duration}")
+    return overrides
+
+
+def fmt_value(v: object) -> str:
+    """A summary value in the terminal: 4 significant digits, ``n/a`` for None."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, float):
+        return f"{v:.4g}" if math.isfinite(v) else str(v)
+    return str(v)
 
 
 def check_runs(runs: int) -> str | None:

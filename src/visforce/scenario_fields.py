@@ -1,13 +1,15 @@
 """Scenario fields: what one key may hold (:class:`Field`) and the check of one value.
 
-:data:`visforce.scenario.SCHEMA` maps every dotted key to a :class:`Field`; :func:`check_field`
-validates one value against it and returns it normalised (floats as float, arrays as lists).
-Numbers too large to represent are refused cleanly (no OverflowError), and messages show at most
-~80 characters of a bad value.
+:data:`visforce.scenario_schema.SCHEMA` maps every dotted key to a :class:`Field`;
+:func:`check_field` validates one value against it and returns it normalised (floats as float,
+arrays as lists); :meth:`Field.default_for` gives the key's default. Numbers too large
+to represent are refused cleanly (no OverflowError), and messages show at most ~80 characters of a
+bad value.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -33,6 +35,10 @@ class Field:
     strict_low : bool, low bound excluded
     choices : tuple of str, for kind "str"
     length : int or callable(values) -> int, for vectors and gains
+    default : value or callable(values) -> value or None
+        What a scenario that omits the key gets (see :meth:`default_for`). A callable is for a
+        default that depends on other keys (``robot.com_fractions``: one entry per link); it may
+        return None where it has no default (the key must then be given).
     """
 
     kind: str
@@ -43,6 +49,14 @@ class Field:
     strict_low: bool = False
     choices: tuple[str, ...] = ()
     length: int | Callable[[Mapping[str, Any]], int] | None = None
+    default: Any = None
+
+    def default_for(self, values: Mapping[str, Any]) -> Any:
+        """The default for a scenario whose other values are ``values`` (nested; its
+        ``robot.link_lengths`` already checked): a fresh copy, or None when there is none."""
+        if callable(self.default):
+            return self.default(values)
+        return copy.deepcopy(self.default)
 
     def allowed(self, values: Mapping[str, Any] | None = None) -> str:
         """A short description of what is allowed."""

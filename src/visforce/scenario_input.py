@@ -44,11 +44,14 @@ class ScenarioError(ValueError):
     key : str
         The dotted key at fault (``"scenario"`` for the source, ``"overrides"`` for a malformed
         override argument). The message shows it escaped and truncated to ~80 characters.
+    message : str
+        What is wrong, without the key (``str(error)`` is ``scenario key 'KEY': MESSAGE``).
     """
 
     def __init__(self, key: str, message: str) -> None:
         super().__init__(f"scenario key '{show_key(key)}': {message}")
         self.key = key
+        self.message = message
 
 
 # --------------------------------------------------------------------------- showing values

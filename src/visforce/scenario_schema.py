@@ -1,0 +1,326 @@
+"""The scenario schema: every key's :class:`~visforce.scenario_fields.Field`, default included.
+
+:data:`SCHEMA` maps each dotted key to its type, shape, range, unit, meaning and **default**.
+The defaults are the paper's Sec. IV-A setting (the ``planar`` scenario; SPEC.md's choice where
+the paper states none), ``name = "scenario"`` and ``description = ""``. A scenario file gives only
+what differs from them (or from the scenario it ``extends``, :mod:`visforce.scenario_resolve`).
+
+Defaults that depend on the arm's number of links are callables of the scenario's values (see
+:meth:`~visforce.scenario_fields.Field.default_for`): ``robot.com_fractions`` is 0.5 per link,
+``estimates.link_lengths`` is the paper's (0.4, 0.5) for two links and has no default otherwise
+(give one entry per link). The gains sized to a model (``gains.L_*``) default to a scalar, which
+fits any size. ``visforce show SCENARIO`` prints every key with its unit, meaning and origin.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from visforce.scenario_fields import Field
+
+__all__ = ["MONITOR_MODES", "SCHEMA", "SECTIONS", "flatten", "suggest", "unflatten"]
+
+
+def n_joints(v: Mapping[str, Any]) -> int:
+    """The arm's number of links (the length of ``robot.link_lengths``)."""
+    return len(v["robot"]["link_lengths"])
+
+
+def _n_params(v: Mapping[str, Any], model_key: str, rbf_outputs: int) -> int:
+    """Parameter count of a structural (2n) or RBF (outputs x n x units) model."""
+    n = n_joints(v)
+    model = v.get("estimates", {}).get(model_key)
+    if model == "camera":
+        return 0
+    if model == "rbf":
+        try:
+            units = int(np.prod([int(c) for c in v["rbf"]["counts"]]))
+        except (KeyError, TypeError, ValueError, OverflowError):
+            return -1
+        return rbf_outputs * n * units
+    return 2 * n
+
+
+def _per_link(value: float) -> Any:
+    """A default of one ``value`` per link."""
+    return lambda v: [value] * n_joints(v)
+
+
+def _paper_estimate(v: Mapping[str, Any]) -> list[float] | None:
+    """The paper's l_hat = (0.4, 0.5) for two links; no default for another arm."""
+    return [0.4, 0.5] if n_joints(v) == 2 else None
+
+
+def _num(unit: str, doc: str, default: Any, **kw: Any) -> Field:
+    return Field("float", unit, doc, default=default, **kw)
+
+
+def _pos(unit: str, doc: str, default: Any, **kw: Any) -> Field:
+    return Field("float", unit, doc, low=0.0, strict_low=True, default=default, **kw)
+
+
+def _nonneg(unit: str, doc: str, default: Any, **kw: Any) -> Field:
+    return Field("float", unit, doc, low=0.0, default=default, **kw)
+
+
+def _vec(unit: str, doc: str, default: Any, n: Any = 2, **kw: Any) -> Field:
+    return Field("vector", unit, doc, length=n, default=default, **kw)
+
+
+def _posvec(unit: str, doc: str, default: Any, n: Any = 2) -> Field:
+    return _vec(unit, doc, default, n, low=0.0, strict_low=True)
+
+
+def _one_of(doc: str, default: str, *choices: str) -> Field:
+    return Field("str", doc=doc, choices=choices, default=default)
+
+
+def _gain(doc: str, length: Any, default: float) -> Field:
+    return Field(
+        "gain",
+        doc=doc + " (a scalar is times the identity, or an SPD matrix)",
+        length=length,
+        default=default,
+    )
+
+
+def _mode(doc: str, default: str) -> Field:
+    return _one_of(doc, default, *MONITOR_MODES)
+
+
+MONITOR_MODES = ("stop", "warn", "off")
+
+SCHEMA: dict[str, Field] = {
+    "name": Field(
+        "name",
+        doc="scenario name, the output folder out/<name> (not inherited)",
+        default="scenario",
+    ),
+    "description": Field(
+        "str_free", doc="one line describing the scenario (not inherited)", default=""
+    ),
+    "sim.duration": _pos("s", "simulated time", 10.0),
+    "sim.control_rate": _num(
+        "Hz", "control and sensor rate (torque held between samples)", 1000.0, low=1.0, high=1e6
+    ),
+    "sim.substeps": Field("int", "", "RK4 steps per control period", low=1, high=1000, default=2),
+    "sim.seed": Field("int", "", "noise seed (numpy Generator)", low=0, high=2**63 - 1, default=0),
+    "robot.link_lengths": _posvec("m", "true link lengths", [0.43, 0.43]),
+    "robot.link_masses": _posvec("kg", "true link masses", [17.4, 4.8]),
+    "robot.com_fractions": _vec(
+        "",
+        "centre of mass / link length (0.5: uniform links)",
+        _per_link(0.5),
+        n_joints,
+        low=0.0,
+        high=1.0,
+    ),
+    "robot.joint_friction": Field(
+        "scalar_or_vector",
+        "N m s/rad",
+        "viscous joint friction B (a scalar: the same on each joint)",
+        low=0.0,
+        length=n_joints,
+        default=1.0,
+    ),
+    "robot.gravity": _nonneg("m/s^2", "gravity along -y; 0 = arm in a horizontal plane", 0.0),
+    "robot.elbow": _one_of("start configuration: up (q2 > 0) or down", "up", "up", "down"),
+    "contact.friction": _nonneg("N s/m", "tangential viscous contact friction B_t", 1.0),
+    "contact.baumgarte": _nonneg("1/s", "Baumgarte constraint stabilisation rate w", 50.0),
+    "surface.kind": _one_of(
+        "plane: r_x + gamma_s r_y + c = 0; sine: sin(a r_x + b) - r_y = 0", "plane", "plane", "sine"
+    ),
+    "surface.gamma_s": _num("", "plane slope gamma_s", 0.0),
+    "surface.c": _num("m", "plane offset c", -0.52),
+    "surface.a": _num("rad/m", "sine frequency a", 3.1337),
+    "surface.b": _num("rad", "sine phase b", -1.4292),
+    "camera.focal_length": _pos("m", "focal length f", 0.05),
+    "camera.depth": _pos("m", "distance to axis_point along the optical axis", 0.55),
+    "camera.pixel_scale": _posvec("px/m", "pixel scales beta_u, beta_v", [10000.0, 10000.0]),
+    "camera.principal_point": _vec("px", "image of the optical axis", [0.0, 0.0]),
+    "camera.axis_point": _vec("m", "where the optical axis meets the robot plane", [0.0, 0.0]),
+    "camera.tilt_deg": _num(
+        "deg", "tilt of the optical axis about the plane's y axis", 0.0, low=-80.0, high=80.0
+    ),
+    "camera.image_size": _vec(
+        "px", "sensor width, height (feature_lost outside it)", [1280.0, 1024.0], low=1
+    ),
+    "task.image_start": _vec(
+        "px", "x_d(0); the robot starts at rest where it images there", [520.0, 199.0]
+    ),
+    "task.image_velocity": _vec("px/s", "dx_d/dt", [0.0, 20.0]),
+    "task.image_path": _one_of(
+        "x_d(t): line (start + velocity t) or surface (its image)", "line", "line", "surface"
+    ),
+    "task.path_check": _one_of(
+        "x_d off the true surface (1e-6 m): refuse, warn, off", "refuse", "refuse", "warn", "off"
+    ),
+    "task.force_mean": _num("N", "lambda_d = mean + amplitude sin(frequency t)", 15.0),
+    "task.force_amplitude": _nonneg("N", "amplitude of lambda_d", 5.0),
+    "task.force_frequency": _nonneg("rad/s", "frequency of lambda_d", 2.0),
+    "estimates.link_lengths": _posvec(
+        "m", "l_hat: theta_f_hat(0) and the kinematics of r_hat", _paper_estimate, n_joints
+    ),
+    "estimates.focal_length": _pos("m", "f_hat", 0.04),
+    "estimates.depth": _pos("m", "z_hat", 0.5),
+    "estimates.pixel_scale": _posvec("px/m", "beta_hat", [8000.0, 8000.0]),
+    "estimates.gamma_s": _num("", "plane slope estimate: d_hat = (1, gamma_s)/norm", 0.3),
+    "estimates.a": _num("rad/m", "sine surface estimate a_hat", 3.1337),
+    "estimates.b": _num("rad", "sine surface estimate b_hat", -1.4292),
+    "estimates.dynamics": _one_of("theta_d_hat(0): zero or true", "zero", "zero", "true"),
+    "estimates.tilt_deg": _num(
+        "deg", "believed camera tilt (image_model camera, baselines)", 0.0, low=-80, high=80
+    ),
+    "estimates.axis_point": _vec("m", "believed optical-axis point", [0.0, 0.0]),
+    "estimates.principal_point": _vec("px", "believed principal point", [0.0, 0.0]),
+    "estimates.image_model": _one_of(
+        "J_hat: structural (IV-A regressor), rbf or camera",
+        "structural",
+        "structural",
+        "rbf",
+        "camera",
+    ),
+    "estimates.normal_model": _one_of(
+        "J_m^T (d - d_hat): structural (Y_md) or rbf", "structural", "structural", "rbf"
+    ),
+    "rbf.q1_range": _vec("rad", "RBF centres spread evenly over q1", [-1.5, 1.5]),
+    "rbf.q2_range": _vec("rad", "RBF centres spread evenly over q2", [0.0, 2.5]),
+    "rbf.counts": _vec("", "centres per joint axis", [8, 5], low=1, high=50),
+    "rbf.width": _pos("rad", "phi = exp(-|q - c|^2 / width^2)", 1.8),
+    "gains.alpha": _pos("1/s", "image-error gain alpha of the reference rate (19)", 0.42),
+    "gains.beta": _pos("", "force-integral gain beta of the reference rate (19)", 0.0105),
+    "gains.gamma": _pos("1/s", "force-integral gain gamma of the torque (31)", 15.0),
+    "gains.K": _gain("image gain K", 2, 300e-6),
+    "gains.L_ki": _gain(
+        "adaptation gain of theta_ki", lambda v: _n_params(v, "image_model", 2), 0.002
+    ),
+    "gains.L_d": _gain("adaptation gain of theta_d", 10, 0.002),
+    "gains.L_f": _gain("adaptation gain of theta_f", n_joints, 0.002),
+    "gains.L_md": _gain(
+        "adaptation gain of theta_md", lambda v: _n_params(v, "normal_model", 1), 0.002
+    ),
+    "noise.enabled": Field("bool", doc="Gaussian sensor noise on or off", default=True),
+    "noise.image_sigma": _nonneg("px", "per image coordinate (1 dB: variance 10^0.1)", 1.122),
+    "noise.force_sigma": _nonneg("N", "force sensor noise", 1.122),
+    "noise.force_bias": _num("N", "constant offset of the force sensor (a fault)", 0.0),
+    "sensors.image_velocity": _one_of(
+        "measured image velocity: filtered, difference or true",
+        "filtered",
+        "filtered",
+        "difference",
+        "true",
+    ),
+    "sensors.image_velocity_cutoff": _pos("Hz", "low-pass cut-off of filtered", 20.0),
+    "sensors.image_error_cutoff": _nonneg("Hz", "low-pass of x_meas - x_d; 0 = off", 0.0),
+    "controller.kind": _one_of(
+        "control law, or a baseline",
+        "cheah2010",
+        "cheah2010",
+        "arimoto",
+        "naive-image",
+        "hybrid-known",
+    ),
+    "controller.rotation": _one_of(
+        "paper (eq. 36) or identity (R = I)", "paper", "paper", "identity"
+    ),
+    "controller.qr_ddot": _one_of(
+        "qr_ddot of (24): directional, difference or none",
+        "directional",
+        "directional",
+        "difference",
+        "none",
+    ),
+    "controller.adapt": Field(
+        "bool", doc="false: the same law with frozen estimates", default=True
+    ),
+    "baseline.alpha": _pos("1/s", "arimoto, naive-image: position error gain", 10.0),
+    "baseline.K_s": _pos("N m s/rad", "arimoto, naive-image: sliding-vector gain", 20.0),
+    "baseline.force_integral": _nonneg("1/s", "baselines: force-integral gain", 5.0),
+    "baseline.kp": _pos("1/s^2", "hybrid-known: position gain", 400.0),
+    "baseline.kv": _pos("1/s", "hybrid-known: velocity gain", 40.0),
+    "controller.jacobian_inverse": _one_of(
+        "J_hat^{-1} in (23): exact, or dls (Remark 2)", "exact", "exact", "dls"
+    ),
+    "controller.dls_damping": _pos("px/rad", "damping mu of (J^T J + mu^2 I)^-1 J^T", 1.0),
+    "adaptation.safeguard": _one_of(
+        "none (the paper's law), projection, sigma or deadzone",
+        "none",
+        "none",
+        "projection",
+        "sigma",
+        "deadzone",
+    ),
+    "adaptation.radius_d": _pos("", "projection: max |theta_d - theta_d(0)|", 100.0),
+    "adaptation.radius_f": _pos("m", "projection: max |theta_f - theta_f(0)|", 0.2),
+    "adaptation.radius_md": _pos("m", "projection: max |theta_md - theta_md(0)|", 0.5),
+    "adaptation.radius_ki": _pos("px", "projection: max |theta_ki - theta_ki(0)|", 300.0),
+    "adaptation.sigma": _pos("1/s", "sigma-modification leakage toward theta(0)", 0.1),
+    "adaptation.deadzone_px": _nonneg("px", "dead-zone: no adaptation while |dx| < it", 1.0),
+    "monitors.diverged": _mode("non-finite state, or beyond the two bounds below", "stop"),
+    "monitors.diverged_qd_max": _pos("rad/s", "diverged beyond this joint speed", 50.0),
+    "monitors.diverged_tau_max": _pos("N m", "diverged beyond this torque", 1000.0),
+    "monitors.contact_lost": _mode("lambda < contact_lambda_min for contact_lost_time", "stop"),
+    "monitors.contact_lambda_min": _num("N", "contact lost below this force", 0.0),
+    "monitors.contact_lost_time": _nonneg("s", "for longer than this", 0.02),
+    "monitors.surface_pulls": _mode(
+        "lambda < 0 (the surface pulls) for surface_pulls_time", "stop"
+    ),
+    "monitors.surface_pulls_time": _nonneg("s", "cumulative time with lambda < 0", 0.02),
+    "monitors.singular": _mode("a singular value of J_hat or J_m_hat below its minimum", "stop"),
+    "monitors.singular_image_min": _nonneg("px/rad", "min singular value of J_hat", 1.0),
+    "monitors.singular_task_min": _nonneg("m/rad", "min singular value of J_m_hat", 0.001),
+    "monitors.feature_lost": _mode("the feature leaves camera.image_size or the view", "stop"),
+    "monitors.unreachable": _mode("the desired path leaves the workspace (pre-run)", "stop"),
+    "monitors.rotation_singular": _mode("R d_hat flips or exceeds rotation_max_deg", "warn"),
+    "monitors.rotation_jump_deg": _num(
+        "deg", "flip: angle change per sample", 90.0, low=0, high=180
+    ),
+    "monitors.rotation_max_deg": _num("deg", "R d_hat this far from d_hat", 85.0, low=0, high=180),
+    "analysis.image_band_px": _pos("px", "settling band of |x - x_d| (summary)", 1.0),
+    "analysis.force_band_N": _pos("N", "settling band of |lambda - lambda_d| (summary)", 0.5),
+    "controller.rotation_safeguard_deg": _num(
+        "deg",
+        "R = I when R d_hat is beyond this angle from d_hat; 0 = off",
+        0.0,
+        low=0.0,
+        high=90.0,
+    ),
+}
+#: The sections in the order of their first key in :data:`SCHEMA`.
+SECTIONS = list(dict.fromkeys(k.split(".")[0] for k in SCHEMA if "." in k))
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables -> {dotted.key: value}."""
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """{dotted.key: value} -> nested tables."""
+    tree: dict[str, Any] = {}
+    for key, v in flat.items():
+        node = tree
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = v
+    return tree
+
+
+def suggest(key: str) -> str:
+    """`` (did you mean 'k'?)`` for the schema key closest to ``key``, or ``""``."""
+    if not isinstance(key, str) or len(key) > 100:  # no key is that long: no suggestion
+        return ""
+    close = difflib.get_close_matches(key, list(SCHEMA), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
