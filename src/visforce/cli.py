@@ -33,15 +33,10 @@ import numpy as np
 
 from visforce import __version__
 from visforce import cli_support as cs
+from visforce.cli_support import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_STOPPED
 from visforce.outdir import OutDir, OutDirError, default_out
 from visforce.runlog import atomic_write_text
 from visforce.scenario import ScenarioError, builtin_scenarios, load_scenario
-
-EXIT_OK = 0
-EXIT_BAD_INPUT = 2
-EXIT_STOPPED = 3
-EXIT_INTERRUPTED = 130
-
 
 _Progress = cs.Progress  # the run's progress line (moved to cli_support)
 

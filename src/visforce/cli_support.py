@@ -21,6 +21,20 @@ from pathlib import Path
 
 MAX_RUNS = 10**7
 
+#: the exit codes of every command (README "Reliability")
+EXIT_OK = 0
+EXIT_BUG = 1
+EXIT_BAD_INPUT = 2
+EXIT_STOPPED = 3
+EXIT_INTERRUPTED = 130
+
+
+def refuse(msg: object) -> int:
+    """Print ``visforce: error: MSG`` on stderr; return the refusal's exit code (2)."""
+    print(f"visforce: error: {msg}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
 _STATE = {"interrupted": False, "pid": -1}
 
 

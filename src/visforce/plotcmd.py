@@ -24,8 +24,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-EXIT_OK = 0
-EXIT_BAD_INPUT = 2
+from visforce.cli_support import EXIT_BAD_INPUT, EXIT_OK
 
 
 class PlotError(Exception):

@@ -26,12 +26,12 @@ from typing import Any
 import tomli_w
 
 from visforce import cli_support as cs
+from visforce.cli_support import EXIT_OK, refuse
 from visforce.runlog import atomic_write_text
 from visforce.scenario import SCHEMA, SECTIONS, Scenario, ScenarioError, resolve_scenario
 from visforce.scenario_files import is_path_text
 from visforce.scenario_input import check_name, check_text, show_path
 
-EXIT_OK, EXIT_BAD_INPUT = 0, 2
 VALUE_WIDTH = 24  # the value column of ``show`` (longer values push the row)
 
 
@@ -72,11 +72,6 @@ def add_init_parser(sub: Any) -> argparse.ArgumentParser:
     i.add_argument("--force", action="store_true", help="overwrite an existing file")
     i.set_defaults(func=cmd_init)
     return i
-
-
-def _err(msg: Any) -> int:
-    print(f"visforce: error: {msg}", file=sys.stderr)
-    return EXIT_BAD_INPUT
 
 
 def toml_value(value: Any) -> str:
@@ -128,7 +123,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     try:
         scenario, origins, chain = resolve_scenario(args.scenario, cs.scenario_overrides(args))
     except ScenarioError as exc:
-        return _err(exc)
+        return refuse(exc)
     if args.toml:
         sys.stdout.write(scenario.to_toml())
     else:
@@ -187,22 +182,22 @@ def cmd_init(args: argparse.Namespace) -> int:
         check_text("extends", args.extends)
         parent, _, _ = resolve_scenario(args.extends)
     except ScenarioError as exc:
-        return _err(exc)
+        return refuse(exc)
     out = Path(args.out) if args.out else Path(f"{name}.toml")
     shown = show_path(out)
     if out.suffix != ".toml":
-        return _err(f"--out {shown}: a scenario file's name ends in .toml")
+        return refuse(f"--out {shown}: a scenario file's name ends in .toml")
     if out.is_dir():
-        return _err(f"--out {shown} is a directory; give the file to write")
+        return refuse(f"--out {shown} is a directory; give the file to write")
     if out.exists() and not args.force:
-        return _err(f"{shown} exists; --force to overwrite it")
+        return refuse(f"{shown} exists; --force to overwrite it")
     if not out.parent.is_dir():
-        return _err(f"no such folder: {show_path(out.parent)}")
+        return refuse(f"no such folder: {show_path(out.parent)}")
     again = shlex.quote(shown)
     text = template_text(name, _extends_text(args.extends, out), parent, args.extends, again)
     try:
         atomic_write_text(out, text)
     except OSError as exc:
-        return _err(f"cannot write {shown}: {exc.strerror or exc}")
+        return refuse(f"cannot write {shown}: {exc.strerror or exc}")
     print(f"wrote {shown} (extends {args.extends}); edit it, then: visforce show {again}")
     return EXIT_OK

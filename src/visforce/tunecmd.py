@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from visforce.cli_support import EXIT_INTERRUPTED, EXIT_OK, EXIT_STOPPED, refuse
 from visforce.runlog import atomic_write_text
 from visforce.scenario import ScenarioError, load_scenario
 from visforce.tune import (
@@ -52,7 +53,7 @@ from visforce.tune import (
     toml_literal,
 )
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_NONE_FEASIBLE, EXIT_INTERRUPTED = 0, 2, 3, 130
+EXIT_NONE_FEASIBLE = EXIT_STOPPED  # no feasible trial
 MAX_TRIALS = 10**6  # a study is kept in one SQLite file and read whole after each trial
 
 
@@ -95,11 +96,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true", help="print nothing but errors")
     t.set_defaults(func=cmd_tune)
     return t
-
-
-def _err(msg: str) -> int:
-    print(f"visforce: error: {msg}", file=sys.stderr)
-    return EXIT_BAD_INPUT
 
 
 def trial_rows(spec: Study, study: Any) -> tuple[list[dict[str, Any]], list[str]]:
@@ -260,11 +256,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from visforce.outdir import default_out  # noqa: PLC0415
 
     if not 1 <= args.trials <= MAX_TRIALS:
-        return _err(f"--trials: must be an integer in 1..{MAX_TRIALS}, got {args.trials}")
+        return refuse(f"--trials: must be an integer in 1..{MAX_TRIALS}, got {args.trials}")
     if args.startup_trials < 1:
-        return _err("--startup-trials: must be an integer >= 1")
+        return refuse("--startup-trials: must be an integer >= 1")
     if args.seed is not None and args.seed < 0:
-        return _err("--seed: must be an integer >= 0")
+        return refuse("--seed: must be an integer >= 0")
     overrides = list(args.set or [])
     if args.duration is not None:
         overrides.append(f"sim.duration={args.duration!r}")
@@ -274,7 +270,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         constraints = [parse_constraint(c) for c in args.constraint or []]
         check_keys(args.objective, constraints, numeric_summary_keys(base))
     except (ScenarioError, TuneError) as exc:
-        return _err(str(exc))
+        return refuse(str(exc))
     seed = int(base.get("sim.seed")) if args.seed is None else args.seed
     spec = Study(
         base, params, args.objective, args.direction, constraints, seed, args.startup_trials
@@ -284,14 +280,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.study:
         db = Path(args.study).resolve()
         if db.parent == out.resolve() or out.resolve() in db.parents:
-            return _err(f"--study {args.study!r}: keep the study file outside --out "
+            return refuse(f"--study {args.study!r}: keep the study file outside --out "
                         "(the output folder's old outputs are removed on each tune)")  # fmt: skip
         db.parent.mkdir(parents=True, exist_ok=True)
         storage = f"sqlite:///{db}"
         try:
             lock = _lock_study(db)
         except TuneError as exc:
-            return _err(str(exc))
+            return refuse(str(exc))
         try:
             return _tune(args, spec, storage, out)
         finally:
@@ -306,11 +302,11 @@ def _tune(args: argparse.Namespace, spec: Study, storage: str | None, out: Path)
     try:
         study = open_study(spec, storage)
     except TuneError as exc:
-        return _err(str(exc))
+        return refuse(str(exc))
     try:
         od = OutDir(out, "tune", force=args.force, argv=sys.argv[1:]).open()
     except OutDirError as exc:
-        return _err(str(exc))
+        return refuse(str(exc))
     if not args.quiet:
         od.warn()
     interrupted = False
