@@ -244,49 +244,58 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if total_why:
         print(f"visforce: error: --grid x --runs gives too many runs: {total_why}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    with _open_out(args, "sweep", scenario.name) as od:
-        out = od.path
-        t0 = time.perf_counter()
-        try:
-            rows = run_sweep(
-                scenario,
-                runs,
-                varies,
-                out,
-                workers=args.workers,
-                progress=not args.quiet,
-                figures=not args.no_figures,
-                claim=od.claim,
-                grids=grids,
-            )
-        except KeyboardInterrupt:
-            cs.mark_interrupted()
-            od.status = "interrupted"
+    from visforce.sweep_dask import SchedulerError, dask_client  # noqa: PLC0415
+
+    try:
+        with (
+            dask_client(args.scheduler, args.workers) as client,
+            _open_out(args, "sweep", scenario.name) as od,
+        ):
+            out = od.path
+            t0 = time.perf_counter()
             try:
-                n_done = json.loads((out / "sweep.json").read_text())["runs_done"]
-            except (OSError, ValueError, KeyError):
-                n_done = 0
-            total = runs * grid_points(grids)
-            print(f"visforce: sweep interrupted: {n_done}/{total} runs done, written to {out}",
-                  file=sys.stderr)  # fmt: skip
-            return EXIT_INTERRUPTED
-        done = sum(r["status"] == "completed" for r in rows)
-        if not args.quiet:
-            img = [r["image_error_rms_px"] for r in rows if r["status"] == "completed"]
-            failed = len(rows) - done
-            print(f"visforce sweep '{scenario.name}': {done}/{len(rows)} completed in "
-                  f"{time.perf_counter() - t0:.1f} s; failure rate {failed / len(rows):.1%} "
-                  f"({failed} not completed)")  # fmt: skip
-            if img and all(v is not None for v in img):
-                q = np.percentile(img, [5, 50, 95])
-                print(
-                    f"  image error RMS (completed) 5/50/95 %: {q[0]:.4g} / {q[1]:.4g} / "
-                    f"{q[2]:.4g} px"
+                rows = run_sweep(
+                    scenario,
+                    runs,
+                    varies,
+                    out,
+                    workers=args.workers,
+                    progress=not args.quiet,
+                    figures=not args.no_figures,
+                    claim=od.claim,
+                    grids=grids,
+                    scheduler=client,
                 )
-            where = f", plots in {out / 'figures'}" if not args.no_figures else ""
-            print(f"  table {out / 'sweep.csv'} (and sweep.parquet){where}")
-        od.status = "completed" if done else "stopped"
-        return EXIT_OK if done else EXIT_STOPPED
+            except KeyboardInterrupt:
+                cs.mark_interrupted()
+                od.status = "interrupted"
+                try:
+                    n_done = json.loads((out / "sweep.json").read_text())["runs_done"]
+                except (OSError, ValueError, KeyError):
+                    n_done = 0
+                total = runs * grid_points(grids)
+                print(f"visforce: sweep interrupted: {n_done}/{total} runs done, written to {out}",
+                      file=sys.stderr)  # fmt: skip
+                return EXIT_INTERRUPTED
+            done = sum(r["status"] == "completed" for r in rows)
+            if not args.quiet:
+                img = [r["image_error_rms_px"] for r in rows if r["status"] == "completed"]
+                failed = len(rows) - done
+                print(f"visforce sweep '{scenario.name}': {done}/{len(rows)} completed in "
+                      f"{time.perf_counter() - t0:.1f} s; failure rate {failed / len(rows):.1%} "
+                      f"({failed} not completed)")  # fmt: skip
+                if img and all(v is not None for v in img):
+                    q = np.percentile(img, [5, 50, 95])
+                    print(
+                        f"  image error RMS (completed) 5/50/95 %: {q[0]:.4g} / {q[1]:.4g} / "
+                        f"{q[2]:.4g} px"
+                    )
+                where = f", plots in {out / 'figures'}" if not args.no_figures else ""
+                print(f"  table {out / 'sweep.csv'} (and sweep.parquet){where}")
+            od.status = "completed" if done else "stopped"
+            return EXIT_OK if done else EXIT_STOPPED
+    except SchedulerError as exc:  # before any run
+        return cs.refuse(exc)
 
 
 FORCE_HELP = (
@@ -382,6 +391,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--seed", type=int, help="root seed of the SeedSequence (sim.seed)")
     w.add_argument("--duration", type=float, help="simulated seconds per run")
     w.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    w.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="run on a Dask cluster: tcp://HOST:PORT (an existing scheduler; --workers unused) "
+        "or 'local' (a LocalCluster of --workers processes)",
+    )
     w.add_argument("--no-figures", action="store_true", help="skip the summary plots")
     w.add_argument("--quiet", action="store_true", help="print nothing but errors")
     w.set_defaults(func=cmd_sweep)

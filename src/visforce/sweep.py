@@ -30,26 +30,30 @@ __all__ = ["GridAxis", "Vary", "parse_grid", "parse_vary", "plan", "run_sweep", 
 STREAM_S = 5.0
 
 
+def _failed(item: dict[str, Any], status: str, message: str) -> dict[str, Any]:
+    """The row of a planned item that gave no summary (refused, raised, lost on a cluster)."""
+    row: dict[str, Any] = {"run": item["run"], "seed": item["seed"], **item["values"]}
+    row.update({"status": status, "message": message})
+    row.update({k: None for k in TABLE_METRICS})
+    return row
+
+
 def _one(args: tuple[dict[str, Any], dict[str, Any]]) -> dict[str, Any]:
     """Run one planned item (in a worker process or here)."""
     from visforce.experiment import run  # noqa: PLC0415
 
     base_values, item = args
-    row: dict[str, Any] = {"run": item["run"], "seed": item["seed"], **item["values"]}
     try:
         sc = Scenario(base_values).with_overrides(
             [*item["values"].items(), ("sim.seed", item["seed"])]
         )
     except ScenarioError as exc:
-        row.update({"status": "refused", "message": str(exc)})
-        row.update({k: None for k in TABLE_METRICS})
-        return row
+        return _failed(item, "refused", str(exc))
     try:
         _, summary = run(sc, lyapunov_terms=False)
     except Exception as exc:  # noqa: BLE001 (a failed run is a row)
-        row.update({"status": f"error: {type(exc).__name__}", "message": str(exc)})
-        row.update({k: None for k in TABLE_METRICS})
-        return row
+        return _failed(item, f"error: {type(exc).__name__}", str(exc))
+    row: dict[str, Any] = {"run": item["run"], "seed": item["seed"], **item["values"]}
     row.update({"status": summary["status"], "message": summary["message"]})
     row.update({k: summary.get(k) for k in TABLE_METRICS})
     return row
@@ -164,6 +168,7 @@ def run_sweep(
     claim: Callable[..., None] | None = None,
     stream_s: float = STREAM_S,
     grids: list[GridAxis] | None = None,
+    scheduler: Any = None,
 ) -> list[dict[str, Any]]:
     """Run the sweep; write ``sweep.csv``, ``sweep.parquet``, ``sweep.json``, ``scenario.toml``
     and figures.
@@ -177,6 +182,10 @@ def run_sweep(
     so far written with ``"status": "interrupted"`` and ``runs_done`` of ``runs``, and the
     ``KeyboardInterrupt`` raised again. ``claim`` (``OutDir.claim``) is called before each file
     is first written.
+
+    ``scheduler`` (optional) runs the sweep on a Dask cluster instead of here
+    (:mod:`visforce.sweep_dask`): a ``distributed.Client``, an address ``tcp://HOST:PORT`` or
+    ``"local"`` (a LocalCluster of ``workers`` processes); the rows are the same.
 
     Returns
     -------
@@ -225,7 +234,11 @@ def run_sweep(
             last[0] = time.perf_counter()
 
     try:
-        if workers <= 1:
+        if scheduler is not None:
+            from visforce.sweep_dask import run_on  # noqa: PLC0415
+
+            run_on(jobs, scheduler, workers, handle, _one, _failed)
+        elif workers <= 1:
             _serial(jobs, handle)
         else:
             _pooled(jobs, workers, handle)
