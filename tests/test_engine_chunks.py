@@ -208,7 +208,7 @@ def test_start_behind_the_camera_gives_feature_lost_with_no_rows():
 def test_an_image_path_behind_the_camera_is_feature_lost_before_the_run(monkeypatch):
     """Building the desired path projects the true curve; a point behind the lens is a status."""
 
-    def behind(v, cam, r0):  # what Camera.project raises for a curve point behind the lens
+    def behind(v, cam):  # what Camera.project raises for a curve point behind the lens
         raise FeatureBehindCamera("point (0, -1) m is behind the camera")
 
     sc = load_scenario("planar", ["sim.duration=0.1"])  # (validation checks the path too)

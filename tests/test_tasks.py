@@ -125,7 +125,7 @@ def test_a_surface_path_that_cannot_be_continued_is_refused(monkeypatch):
             return x, v, a
 
     values = load_scenario("planar").values
-    monkeypatch.setattr(experiment, "image_path", lambda v, cam, r0=None: Broken(real(v, cam)))
+    monkeypatch.setattr(experiment, "image_path", lambda v, cam: Broken(real(v, cam)))
     found = path_off_surface(values)
     assert found is not None and found[0] == pytest.approx(0.03) and math.isnan(found[1])
     assert "cannot be continued at t = 0.030 s" in found[2]

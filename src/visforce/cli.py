@@ -38,11 +38,6 @@ from visforce.outdir import OutDir, OutDirError, default_out
 from visforce.runlog import atomic_write_text
 from visforce.scenario import ScenarioError, builtin_scenarios, load_scenario
 
-_Progress = cs.Progress  # the run's progress line (moved to cli_support)
-
-
-_fmt = cs.fmt_value
-
 
 def print_summary(summary: dict[str, Any], out: Path) -> None:
     """The terminal's short summary table (a settling time of None reads "never")."""
@@ -53,9 +48,9 @@ def print_summary(summary: dict[str, Any], out: Path) -> None:
         return (label, summary.get(key), "s")
 
     longest = summary.get("lambda_negative_longest_s")
-    neg_unit = f"(longest {_fmt(longest)} s)" if longest else ""
-    img_settle = f"image settling (band {_fmt(summary.get('image_band_px'))} px)"
-    frc_settle = f"force settling (band {_fmt(summary.get('force_band_N'))} N)"
+    neg_unit = f"(longest {cs.fmt_value(longest)} s)" if longest else ""
+    img_settle = f"image settling (band {cs.fmt_value(summary.get('image_band_px'))} px)"
+    frc_settle = f"force settling (band {cs.fmt_value(summary.get('force_band_N'))} N)"
     rows = [
         ("status", summary["status"], ""),
         ("t_end", summary["t_end"], "s"),
@@ -78,7 +73,7 @@ def print_summary(summary: dict[str, Any], out: Path) -> None:
     w = max(len(r[0]) for r in rows)
     print(f"visforce {__version__}: scenario '{summary['scenario']}'")
     for name, val, unit in rows:
-        print(f"  {name:<{w}}  {_fmt(val):>12} {unit}")
+        print(f"  {name:<{w}}  {cs.fmt_value(val):>12} {unit}")
     if summary.get("message"):
         print(f"  {summary['message']}")
     for w in summary.get("warnings", []):
@@ -102,7 +97,7 @@ def _save_run_figures(data: dict, folder: Path, quiet: bool, scenario: Any = Non
     """``save_figures`` with a ``figures n/N written`` line on stderr when it takes > 2 s."""
     from visforce.analysis import plots  # noqa: PLC0415
 
-    total = len(getattr(plots, "_FIGURES", ())) or None
+    total = len(plots.FIGURE_NAMES)
     with cs.FileProgress("figures", folder, total, enabled=not quiet):
         plots.save_figures(data, folder, scenario=scenario)  # image border, noise caveat
 
@@ -118,7 +113,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     with _open_out(args, "run", scenario.name) as od:
         out = od.path
-        bar = _Progress(f"{scenario.name}", enabled=not args.quiet)
+        bar = cs.Progress(f"{scenario.name}", enabled=not args.quiet)
         phase = cs.Phase(scenario.name, enabled=not args.quiet, delay=2.5)  # after the bar
         phase.quiet = lambda: phase.text == "simulating" and bar.shown  # the bar speaks
 

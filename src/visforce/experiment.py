@@ -108,7 +108,7 @@ def build(scenario: Scenario) -> Setup:
     task = v["task"]
     r0 = cam.back_project(task["image_start"])
     try:
-        path = image_path(v, cam, r0)
+        path = image_path(v, cam)
     except FeatureBehindCamera as exc:
         raise SetupFault(
             "feature_lost", f"t = 0.0000 s (before the run): the desired image path: {exc}"

@@ -215,7 +215,7 @@ def check_consistency(v: Mapping[str, Any]) -> None:
         from visforce.world import image_path  # noqa: PLC0415
 
         try:
-            image_path(v, cam, r0)
+            image_path(v, cam)
         except ValueError as exc:
             raise ScenarioError("task.image_path", f'"surface": {exc}') from None
     check_path(v)  # x_d on the true surface over the whole run (task.path_check)

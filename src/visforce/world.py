@@ -88,9 +88,7 @@ def estimated_surface(v: Mapping[str, Any]) -> Surface:
     raise ValueError(f"unknown surface kind {v['surface']['kind']!r}")
 
 
-def image_path(
-    v: Mapping[str, Any], cam: Camera, r0: Array | None = None
-) -> LinearImagePath | SurfaceImagePath:
+def image_path(v: Mapping[str, Any], cam: Camera) -> LinearImagePath | SurfaceImagePath:
     """The desired image path of a scenario.
 
     ``task.image_path = "line"``: ``x_d = image_start + image_velocity t``. ``"surface"``: the
@@ -103,7 +101,6 @@ def image_path(
     ----------
     v : mapping, the scenario's values
     cam : Camera, the true camera
-    r0 : (2,) m, unused (kept for callers of the older signature)
 
     Raises
     ------

@@ -81,8 +81,6 @@ FIGURE_NAMES: tuple[str, ...] = (
     "lyapunov.png",
 )
 
-_FIGURES = FIGURE_NAMES  # the name visforce.cli reads for its progress line
-
 
 def render_figures(log: Mapping[str, Any], scenario: Any = None) -> dict[str, Figure]:
     """Every figure of one run, by file name.
