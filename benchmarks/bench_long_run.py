@@ -83,7 +83,8 @@ def whole_process(duration: float, slow: bool) -> None:
         p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         wall = time.perf_counter() - t
         rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        lines = [ln for ln in p.stderr.splitlines() if ln.startswith("planar [")]
+        # the simulation bar ("planar [###"), the step lines ("planar: writing ..."), figures
+        lines = [ln for ln in p.stderr.splitlines() if ln.startswith(("planar [", "planar: "))]
         label = "path 0.5 px/s" if slow else "as typed"
         peak = f"{rss / 1024:.0f} MB" if rss > before else f"<= {before / 1024:.0f} MB"
         print(f"2. visforce run planar --duration {duration:g} --no-figures ({label}): "

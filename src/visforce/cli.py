@@ -123,43 +123,21 @@ def cmd_run(args: argparse.Namespace) -> int:
                 phase.set("analysing the run (monitors, metrics, Lyapunov terms)")
 
         t0 = time.perf_counter()
-        try:
-            phase.__enter__()
+        with phase:  # until the log is written; the figures have their own progress
             phase.set("simulating")
-            log, summary = run(scenario, progress=progress)
-        except KeyboardInterrupt:  # escaped the engine: no log to keep, but say so
-            phase.__exit__()
-            cs.mark_interrupted()
-            od.claim("scenario.toml", "summary.json")
-            summary = {
-                "scenario": scenario.name,
-                "status": "interrupted",
-                "message": "interrupted (Ctrl-C or SIGTERM) before the engine returned its "
-                "log; no log kept",
-                "complete": False,
-                "interrupted": True,
-                "samples": 0,
-                "t_end": None,
-                "wall_time_s": time.perf_counter() - t0,
-                "versions": _versions(),
-            }
-            atomic_write_text(out / "scenario.toml", scenario.to_toml())
-            atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-            od.status = "interrupted"
-            print(f"visforce: interrupted; summary in {out}", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        interrupted = cs.interrupted() or log.status == "interrupted"
-        summary["interrupted"] = interrupted
-        summary["wall_time_s"] = time.perf_counter() - t0
-        summary["versions"] = _versions()
-        od.claim("log.npz", "scenario.toml", "summary.json")  # data first, the summary last
-        phase.set(f"writing log.npz ({len(log.t)} samples)")
-        try:
+            try:
+                log, summary = run(scenario, progress=progress)
+            except KeyboardInterrupt:  # escaped the engine: no log to keep, but say so
+                return _interrupted_without_log(od, scenario, time.perf_counter() - t0)
+            interrupted = cs.interrupted() or log.status == "interrupted"
+            summary["interrupted"] = interrupted
+            summary["wall_time_s"] = time.perf_counter() - t0
+            summary["versions"] = _versions()
+            od.claim("log.npz", "scenario.toml", "summary.json")  # data first, summary last
+            phase.set(f"writing log.npz ({len(log.t)} samples)")
             log.save(out / "log.npz")
             atomic_write_text(out / "scenario.toml", scenario.to_toml())
             atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-        finally:
-            phase.__exit__()  # the figures have their own progress
         if not args.no_figures and len(log.t) > 0 and not interrupted:
             od.claim("figures/*.png")
             _save_run_figures(log.data, out / "figures", args.quiet, scenario)
@@ -175,6 +153,29 @@ def cmd_run(args: argparse.Namespace) -> int:
             return EXIT_INTERRUPTED
         od.status = "completed" if log.completed else "stopped"
         return EXIT_OK if log.completed else EXIT_STOPPED
+
+
+def _interrupted_without_log(od: OutDir, scenario: Any, wall_s: float) -> int:
+    """Ctrl-C before the engine returned a log: the scenario and a summary saying so; 130."""
+    cs.mark_interrupted()
+    od.claim("scenario.toml", "summary.json")
+    summary = {
+        "scenario": scenario.name,
+        "status": "interrupted",
+        "message": "interrupted (Ctrl-C or SIGTERM) before the engine returned its log; "
+        "no log kept",
+        "complete": False,
+        "interrupted": True,
+        "samples": 0,
+        "t_end": None,
+        "wall_time_s": wall_s,
+        "versions": _versions(),
+    }
+    atomic_write_text(od.path / "scenario.toml", scenario.to_toml())
+    atomic_write_text(od.path / "summary.json", json.dumps(summary, indent=2) + "\n")
+    od.status = "interrupted"
+    print(f"visforce: interrupted; summary in {od.path}", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

@@ -19,6 +19,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from visforce.scenario_input import show, show_key
+
 MAX_RUNS = 10**7
 
 #: the exit codes of every command (README "Reliability")
@@ -102,7 +104,7 @@ def fmt_value(v: object) -> str:
 def check_runs(runs: int) -> str | None:
     """The refusal message for ``--runs`` outside 1..10**7, else None."""
     if not 1 <= runs <= MAX_RUNS:
-        return f"--runs: must be an integer in 1..{MAX_RUNS} (10**7), got {_short(runs)}"
+        return f"--runs: must be an integer in 1..{MAX_RUNS} (10**7), got {show(runs)}"
     return None
 
 
@@ -111,7 +113,7 @@ def check_workers(workers: int) -> str | None:
     n = os.cpu_count() or 1
     if not 1 <= workers <= n:
         return (f"--workers: must be an integer in 1..{n} (this machine has {n} CPU"
-                f"{'s' if n > 1 else ''}), got {_short(workers)}")  # fmt: skip
+                f"{'s' if n > 1 else ''}), got {show(workers)}")  # fmt: skip
     return None
 
 
@@ -128,26 +130,61 @@ def parse_controllers(text: str | None, known: tuple[str, ...]) -> tuple[list[st
     if not any(names):
         return [], f"--controllers: no controller named; {hint}"
     if not all(names):
-        return [], f"--controllers {_short(text)!r}: an empty name (a stray comma); {hint}"
+        return [], f"--controllers {show(text)}: an empty name (a stray comma); {hint}"
     unknown = [c for c in names if c not in known]
     if unknown:
-        return [], f"--controllers: unknown {', '.join(_short(u) for u in unknown)}; {hint}"
+        return [], f"--controllers: unknown {', '.join(show_key(u) for u in unknown)}; {hint}"
     dup = sorted({c for c in names if names.count(c) > 1})
     if dup:
         return [], f"--controllers: {', '.join(dup)} given twice; {hint}"
     return names, None
 
 
-def _short(v: object, n: int = 60) -> str:
-    s = str(v)
-    return s if len(s) <= n else s[: n - 3] + "..."
+class _Ticker:
+    """A background thread that prints :meth:`line` on stderr every ``every`` s once ``delay``
+    s have passed (while :meth:`line` gives text); a context manager around the slow step."""
+
+    def __init__(self, enabled: bool = True, delay: float = 2.0, every: float = 2.0) -> None:
+        self.enabled, self.delay, self.every = enabled, delay, every
+        self.start = time.perf_counter()
+        self.shown = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def line(self, elapsed: float) -> str | None:
+        """The text to print now (None: nothing this tick)."""
+        raise NotImplementedError
+
+    def _watch(self) -> None:
+        if self._stop.wait(self.delay):
+            return
+        while not self._stop.is_set():
+            text = self.line(time.perf_counter() - self.start)
+            if text is not None:
+                sys.stderr.write(text + "\n")
+                sys.stderr.flush()
+                self.shown = True
+            if self._stop.wait(self.every):
+                break
+
+    def __enter__(self) -> _Ticker:
+        self.start = time.perf_counter()
+        if self.enabled:
+            self._thread = threading.Thread(target=self._watch, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
 
 
-class FileProgress:
-    """While files are written into a folder, show ``LABEL 3/7 ...`` on stderr after ~2 s.
+class FileProgress(_Ticker):
+    """While files are written into a folder, show ``LABEL 3/7 written ...`` on stderr after ~2 s.
 
-    A background thread counts the ``pattern`` files in ``folder`` (it needs no cooperation
-    from the code that writes them). Use as a context manager around the writing.
+    The thread counts the ``pattern`` files in ``folder`` (it needs no cooperation from the code
+    that writes them). Use as a context manager around the writing.
     """
 
     def __init__(
@@ -159,12 +196,9 @@ class FileProgress:
         enabled: bool = True,
         delay: float = 2.0,
     ) -> None:
+        super().__init__(enabled, delay, 1.0 if sys.stderr.isatty() else 2.0)
         self.label, self.folder, self.total, self.pattern = label, Path(folder), total, pattern
-        self.enabled, self.delay = enabled, delay
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._before = self._count()
-        self.shown = False
 
     def _count(self) -> int:
         try:
@@ -172,33 +206,10 @@ class FileProgress:
         except OSError:
             return 0
 
-    def _line(self, start: float) -> None:
+    def line(self, elapsed: float) -> str:
         n = max(0, self._count() - self._before)
         of = f"/{self.total}" if self.total else ""
-        el = time.perf_counter() - start
-        sys.stderr.write(f"{self.label} {n}{of} written  elapsed {el:5.1f} s\n")
-        sys.stderr.flush()
-        self.shown = True
-
-    def _watch(self) -> None:
-        start = time.perf_counter()
-        if self._stop.wait(self.delay):
-            return
-        while True:
-            self._line(start)
-            if self._stop.wait(1.0 if sys.stderr.isatty() else 2.0):
-                break
-
-    def __enter__(self) -> FileProgress:
-        if self.enabled:
-            self._thread = threading.Thread(target=self._watch, daemon=True)
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
+        return f"{self.label} {n}{of} written  elapsed {elapsed:5.1f} s"
 
 
 class Progress:
@@ -237,44 +248,25 @@ class Progress:
             sys.stderr.write("\n")
 
 
-class Phase:
+class Phase(_Ticker):
     """Which step a long command is in, on stderr every ~2 s once it has taken ~2 s.
 
     The simulation has its own bar (:class:`Progress`); this covers the steps around it
     (analysis, writing the log), so that a long run is never silent. The main thread sets the
-    text with :meth:`set`; a background thread prints it while ``quiet()`` is false.
+    text with :meth:`set`; nothing is printed while ``quiet()`` is true.
     """
 
     def __init__(self, label: str, enabled: bool = True, delay: float = 2.0) -> None:
-        self.label, self.enabled, self.delay = label, enabled, delay
+        super().__init__(enabled, delay)
+        self.label = label
         self.text = "starting"
-        self.start = time.perf_counter()
         self.quiet = lambda: False
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
 
     def set(self, text: str) -> None:
         """The step now running (shown on the next tick)."""
         self.text = text
 
-    def _watch(self) -> None:
-        if self._stop.wait(self.delay):
-            return
-        while not self._stop.is_set():
-            if not self.quiet():
-                el = time.perf_counter() - self.start
-                sys.stderr.write(f"{self.label}: {self.text}  elapsed {el:5.1f} s\n")
-                sys.stderr.flush()
-            if self._stop.wait(2.0):
-                break
-
-    def __enter__(self) -> Phase:
-        if self.enabled:
-            self._thread = threading.Thread(target=self._watch, daemon=True)
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
+    def line(self, elapsed: float) -> str | None:
+        if self.quiet():
+            return None
+        return f"{self.label}: {self.text}  elapsed {elapsed:5.1f} s"

@@ -34,26 +34,30 @@ from typing import Any
 import numpy as np
 
 from visforce.scenario import SCHEMA, Scenario, ScenarioError, _suggest
+from visforce.scenario_input import show, show_key
 
 #: keys a sweep sets itself: varying them would be silently overridden
 RESERVED = {"sim.seed": "each run's noise seed is drawn from the sweep's SeedSequence; "
             "set the root seed with --seed"}  # fmt: skip
 
-_MAX_TEXT = 80
 _VARY = re.compile(r"^\s*([A-Za-z0-9_.]+)\s*=\s*(uniform|normal|choice)\s*\((.*)\)\s*$", re.S)
 _KEYED = re.compile(r"^\s*([A-Za-z0-9_.]+)\s*=(.*)$", re.S)
 _BARE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 
 
-def _short(text: str) -> str:
-    return text if len(text) <= _MAX_TEXT else text[: _MAX_TEXT - 3] + "..."
-
-
-def _check_key(key: str, option: str) -> None:
+def _match(text: Any, option: str, pattern: re.Pattern[str], usage: str) -> re.Match[str]:
+    """Match ``KEY=...`` text of ``option`` and check its key (known, not reserved)."""
+    if not isinstance(text, str):
+        raise ScenarioError(option, f"must be text, got {type(text).__name__}")
+    m = pattern.match(text)
+    if not m:
+        raise ScenarioError(show_key(text), f"a {option} must read {usage}")
+    key = m.group(1)
     if key not in SCHEMA:
         raise ScenarioError(key, f"unknown key in {option}" + _suggest(key))
     if key in RESERVED:
         raise ScenarioError(key, f"cannot be set by {option}: {RESERVED[key]}")
+    return m
 
 
 def _split_top(body: str) -> list[str]:
@@ -90,7 +94,7 @@ def _literal(key: str, raw: str) -> Any:
     except tomllib.TOMLDecodeError:
         if _BARE.match(raw):
             return raw
-        raise ScenarioError(key, f"cannot read {_short(raw)!r} as a value") from None
+        raise ScenarioError(key, f"cannot read {show(raw)} as a value") from None
 
 
 def _values(key: str, body: str) -> tuple[Any, ...]:
@@ -141,16 +145,9 @@ def parse_vary(text: str) -> Vary:
     ScenarioError
         Naming the key (or the text) and what is allowed.
     """
-    if not isinstance(text, str):
-        raise ScenarioError("--vary", f"must be text, got {type(text).__name__}")
-    m = _VARY.match(text)
-    if not m:
-        raise ScenarioError(
-            _short(text),
-            "a --vary must read key=uniform(a,b), key=normal(mean,std) or key=choice(v1,v2,...)",
-        )
+    usage = "key=uniform(a,b), key=normal(mean,std) or key=choice(v1,v2,...)"
+    m = _match(text, "--vary", _VARY, usage)
     key, kind, body = m.group(1), m.group(2), m.group(3)
-    _check_key(key, "--vary")
     args = _values(key, body)
     if kind in ("uniform", "normal"):
         if len(args) != 2 or not _finite_numbers(args):
@@ -176,15 +173,8 @@ def parse_grid(text: str) -> GridAxis:
     ScenarioError
         Naming the key (or the text) and what is allowed.
     """
-    if not isinstance(text, str):
-        raise ScenarioError("--grid", f"must be text, got {type(text).__name__}")
-    m = _KEYED.match(text)
-    if not m:
-        raise ScenarioError(
-            _short(text), "a --grid must read key=a:b:n, key=a:b:n:log or key=[v1,...]"
-        )
+    m = _match(text, "--grid", _KEYED, "key=a:b:n, key=a:b:n:log or key=[v1,...]")
     key, spec = m.group(1), m.group(2).strip()
-    _check_key(key, "--grid")
     if spec.startswith("[") and spec.endswith("]"):
         values = _values(key, spec[1:-1])
         if not values:
@@ -196,14 +186,14 @@ def parse_grid(text: str) -> GridAxis:
     log = len(parts) == 4 and parts[3] == "log"
     if len(parts) not in (3, 4) or (len(parts) == 4 and not log):
         raise ScenarioError(
-            key, f"a --grid must read a:b:n, a:b:n:log or [v1,...], got {_short(spec)!r}"
+            key, f"a --grid must read a:b:n, a:b:n:log or [v1,...], got {show(spec)}"
         )
     try:
         a, b = float(parts[0]), float(parts[1])
         n = int(parts[2])
     except ValueError:
         raise ScenarioError(
-            key, f"a:b:n needs two numbers and a whole count, got {_short(spec)!r}"
+            key, f"a:b:n needs two numbers and a whole count, got {show(spec)}"
         ) from None
     if not (math.isfinite(a) and math.isfinite(b)):
         raise ScenarioError(key, "grid bounds must be finite numbers")

@@ -40,9 +40,9 @@ def true_surface(v: Mapping[str, Any]) -> Surface:
     raise ValueError(f"unknown surface kind {s['kind']!r}")
 
 
-def true_camera(v: Mapping[str, Any]) -> Camera:
-    """The true camera of a scenario."""
-    c = v["camera"]
+def _camera(c: Mapping[str, Any]) -> Camera:
+    """A camera from a section holding its keys (``camera`` for the truth, ``estimates`` for
+    the belief: both use the same key names)."""
     return Camera(
         focal_length=c["focal_length"],
         depth=c["depth"],
@@ -51,6 +51,11 @@ def true_camera(v: Mapping[str, Any]) -> Camera:
         axis_point=tuple(c["axis_point"]),
         tilt_deg=c["tilt_deg"],
     )
+
+
+def true_camera(v: Mapping[str, Any]) -> Camera:
+    """The true camera of a scenario."""
+    return _camera(v["camera"])
 
 
 def true_arm(v: Mapping[str, Any]) -> PlanarArm:
@@ -67,15 +72,7 @@ def true_arm(v: Mapping[str, Any]) -> PlanarArm:
 
 def estimated_camera(v: Mapping[str, Any]) -> Camera:
     """The camera the controller believes in (``estimates.*``)."""
-    e = v["estimates"]
-    return Camera(
-        focal_length=e["focal_length"],
-        depth=e["depth"],
-        pixel_scale=tuple(e["pixel_scale"]),
-        principal_point=tuple(e["principal_point"]),
-        axis_point=tuple(e["axis_point"]),
-        tilt_deg=e["tilt_deg"],
-    )
+    return _camera(v["estimates"])
 
 
 def estimated_surface(v: Mapping[str, Any]) -> Surface:
