@@ -1,18 +1,20 @@
 """visforce benchmarks: run on demand (``make bench`` or ``python benchmarks/bench_simulate.py``).
 
-Prints, in one run, the figures of issue 5 and their ratio to the readable implementation:
+Prints, in one run, the figures of issues 5 and 9 and their ratios:
 
-1. one 10 s ``planar`` run, simulation only: the compiled loop (in its chunks, reporting
-   progress, beside one compiled call over all samples), the readable loop, and the
-   compiled floor (the plant alone: the same RK4 and contact solve, constant torque, no sensors,
-   controller or logging - the part no implementation can skip);
+1. one 10 s ``planar`` run and one 10 s ``planar3`` run, simulation only: the compiled loop (in
+   its chunks, reporting progress, beside one compiled call over all samples), the Python loop
+   (the same kernels called one by one from Python), and the compiled floor (the plant alone:
+   the same RK4 and contact solve, constant torque, no sensors, controller or logging - the part
+   no implementation can skip);
 2. ``visforce run planar --no-figures``, whole process (import, compile-cache load, run, analysis,
    files);
 3. ``visforce sweep planar --runs N`` (10 s each), whole process, 1 and 2 workers;
-4. one controller step called from Python: FastController against Cheah2010Controller.
+4. one controller step called from Python: FastController against Cheah2010Controller, and one
+   plant period: FastPlant against ConstrainedPlant.step.
 
-Goals (issue 5, this 2-core machine): (1) <= 20 ms and within 3x of the floor; (2) <= 1.0 s;
-(3) <= 30 s for N = 1000; (4) median <= 10 us.
+Goals (issues 5 and 9, this 2-core machine): (1) planar <= 20 ms and within 3x of the floor,
+planar3 <= 30 ms; (2) <= 1.0 s; (3) <= 30 s for N = 1000; (4) medians <= 10 us each.
 """
 
 from __future__ import annotations
@@ -29,15 +31,9 @@ import numba as nb
 import numpy as np
 
 from visforce.control.base import Measurement
+from visforce.core import plant as core_plant
 from visforce.experiment import build
-from visforce.fast import (
-    CHUNK_S,
-    FastController,
-    _plant_tuple,
-    _rk4,
-    _surface_code,
-    simulate_fast,
-)
+from visforce.fast import CHUNK_S, FastController, FastPlant, simulate_fast
 from visforce.scenario import load_scenario
 from visforce.simulate import simulate
 
@@ -45,10 +41,10 @@ BIN = Path(sys.executable).parent / "visforce"
 
 
 @nb.njit(cache=True)
-def _plant_floor(N, dt, sub, pl, skind, sp1, sp2, q1, q2, w1, w2, t1, t2):
+def _plant_floor(N, dt, sub, pm, pd, q, qd, tau):
     for _ in range(N):
-        q1, q2, w1, w2 = _rk4(pl, skind, sp1, sp2, q1, q2, w1, w2, t1, t2, dt, sub)
-    return q1 + q2 + w1 + w2
+        core_plant.step(pm, pd, q, qd, tau, dt, sub)
+    return q[0] + qd[0]
 
 
 def _median_time(f, repeat: int) -> float:
@@ -78,28 +74,36 @@ def main() -> None:
     print("visforce benchmarks (planar, 10 s, 1 kHz, RK4 x 2 substeps, noise on)")
 
     # 1. simulation only
-    simulate_fast(build(sc))  # compile / load the cache
-    fast = _median_time(lambda: simulate_fast(build(sc), progress=lambda t, d: None), 7)
-    one_call = _median_time(lambda: simulate_fast(build(sc), chunk=10**9), 7)
-    su = build(sc)
-    t = time.perf_counter()
-    simulate(su.plant, su.sensors, su.controller, su.reference, su.q0, su.qd0, su.duration,
-             su.dt, su.substeps)  # fmt: skip
-    readable = time.perf_counter() - t
-    su = build(sc)
-    pl = _plant_tuple(su.plant)
-    kind, p1, p2 = _surface_code(su.plant.surface)
-    N = int(round(su.duration / su.dt))
-    args_floor = (N, su.dt, su.substeps, pl, kind, p1, p2, *su.q0, 0.0, 0.0, 6.0, 7.0)
-    _plant_floor(*args_floor)
-    floor = _median_time(lambda: _plant_floor(*args_floor), 7)
-    print(f"1. one 10 s run, simulation only: fast {fast * 1e3:.1f} ms "
-          f"({su.duration / fast:.0f}x real time; goal <= 20 ms)")  # fmt: skip
-    print(f"   (in chunks of {CHUNK_S:g} s with a progress callback; one compiled call: "
-          f"{one_call * 1e3:.1f} ms)")  # fmt: skip
-    print(f"   readable {readable:.2f} s -> fast is {readable / fast:.0f}x faster")
-    print(f"   compiled floor (plant alone) {floor * 1e3:.1f} ms -> fast / floor = "
-          f"{fast / floor:.2f} (goal <= 3)")  # fmt: skip
+    for name, goal in (("planar", 20), ("planar3", 30)):
+        sc = load_scenario(name)
+        simulate_fast(build(sc))  # compile / load the cache
+        fast = _median_time(lambda sc=sc: simulate_fast(build(sc), progress=lambda t, d: None), 7)
+        one_call = _median_time(lambda sc=sc: simulate_fast(build(sc), chunk=10**9), 7)
+        su = build(sc)
+        t = time.perf_counter()
+        simulate(su.plant, su.sensors, su.controller, su.reference, su.q0, su.qd0, su.duration,
+                 su.dt, su.substeps)  # fmt: skip
+        python = time.perf_counter() - t
+        su = build(sc)
+        pm, pd = core_plant.make_plant(su.plant)
+        N = int(round(su.duration / su.dt))
+        tau = np.linspace(6.0, 7.0, su.plant.n)
+
+        def floor_run(su=su, pm=pm, pd=pd, N=N, tau=tau):
+            return _plant_floor(N, su.dt, su.substeps, pm, pd, su.q0.copy(), su.qd0.copy(), tau)
+
+        floor_run()
+        floor = _median_time(floor_run, 7)
+        print(
+            f"1. {name} ({su.plant.n} links), one 10 s run, simulation only: fast "
+            f"{fast * 1e3:.1f} ms ({su.duration / fast:.0f}x real time; goal <= {goal} ms)"
+        )
+        print(f"   (in chunks of {CHUNK_S:g} s with a progress callback; one compiled call: "
+              f"{one_call * 1e3:.1f} ms)")  # fmt: skip
+        print(f"   Python loop {python:.2f} s -> fast is {python / fast:.0f}x faster")
+        print(f"   compiled floor (plant alone) {floor * 1e3:.1f} ms -> fast / floor = "
+              f"{fast / floor:.2f} (goal <= 3)")  # fmt: skip
+    sc = load_scenario("planar")
 
     # 2. whole process
     with tempfile.TemporaryDirectory() as d:
@@ -141,8 +145,28 @@ def main() -> None:
         ts.append(time.perf_counter_ns() - t)
     slow_step = statistics.median(ts) / 1e3
     print(f"4. controller step from Python: FastController median {fast_step:.2f} us "
-          f"(goal <= 10 us); Cheah2010Controller {slow_step:.0f} us -> "
-          f"{slow_step / fast_step:.0f}x")  # fmt: skip
+          f"(goal <= 10 us); Cheah2010Controller {slow_step:.1f} us -> "
+          f"{slow_step / fast_step:.1f}x")  # fmt: skip
+    fp = FastPlant(su.plant, su.q0, su.qd0, dt=su.dt, substeps=su.substeps)
+    tau = np.array([6.0, 7.0])
+    for _ in range(1000):
+        fp.step(tau)
+    fp.reset(su.q0, su.qd0)
+    ts = []
+    for _ in range(20000):
+        t = time.perf_counter_ns()
+        fp.step(tau)
+        ts.append(time.perf_counter_ns() - t)
+    plant_step = statistics.median(ts) / 1e3
+    ts = []
+    q, qd = su.q0.copy(), su.qd0.copy()
+    for _ in range(2000):
+        t = time.perf_counter_ns()
+        q, qd = su.plant.step(q, qd, tau, su.dt, su.substeps)
+        ts.append(time.perf_counter_ns() - t)
+    cp_step = statistics.median(ts) / 1e3
+    print(f"   plant period from Python: FastPlant.step median {plant_step:.2f} us "
+          f"(goal <= 10 us); ConstrainedPlant.step {cp_step:.1f} us")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -245,14 +245,17 @@ def test_an_rbf_jacobian_that_vanishes_is_status_singular_at_t0():
 
 
 # --------------------------------------------------------------------------- dls
-def test_damped_least_squares_is_not_run_by_the_fast_path():
-    """Issue 9: the compiled law has the exact inverse only; dls must not be silently dropped."""
-    sc = load_scenario("planar", ["controller.jacobian_inverse=dls", "sim.duration=0.05"])
+def test_damped_least_squares_runs_on_both_engines_alike():
+    """Issue 9: one law - the compiled loop honours jacobian_inverse = "dls" as the Python loop
+    does (it used to refuse it), and the two logs agree."""
+    sc = load_scenario("planar", ["controller.jacobian_inverse=dls", "controller.dls_damping=20",
+                                  "noise.enabled=false", "sim.duration=0.5"])  # fmt: skip
     su = build(sc)
-    assert "damped least squares" in supported(su)
-    with pytest.raises(ValueError, match="dls"):
-        FastController(su.controller)
-    with pytest.raises(ValueError, match="dls"):
-        simulate_fast(su)
-    log, _ = run(sc)  # auto falls back to the readable loop, which honours dls
-    assert log.meta.get("engine") != "fast"
+    assert supported(su) is None
+    FastController(su.controller)  # accepted
+    fast = simulate_fast(su)
+    slow, _ = run(sc, engine="readable")
+    exact, _ = run(load_scenario("planar", ["noise.enabled=false", "sim.duration=0.5"]))
+    for key in ("q", "tau", "theta_d_hat"):
+        np.testing.assert_allclose(fast[key], slow[key], rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(fast["tau"] - exact["tau"])) > 1e-6  # the damping acts

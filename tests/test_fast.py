@@ -59,15 +59,21 @@ def test_curve_with_structural_normal_matches_readable():
     _assert_same(_readable(sc), simulate_fast(build(sc)), 1e-9)
 
 
-def test_unsupported_setups_say_why_and_auto_falls_back():
-    su = build(load_scenario("curve", ["sim.duration=0.05"]))
-    assert "RBF" in supported(su)
-    with pytest.raises(ValueError, match="RBF"):
-        simulate_fast(su)
-    log, _ = run(load_scenario("curve", ["sim.duration=0.05"]))  # auto: readable loop
-    assert log.meta.get("engine") != "fast" and log.completed
+def test_rbf_curve_runs_compiled_and_baselines_say_why():
+    """Issue 9: one law - the RBF models of IV-B run in the compiled loop too (they used to fall
+    back), with the Python loop's log; the baselines are other laws and say so."""
+    sc = load_scenario("curve", ["noise.enabled=false", "sim.duration=0.3"])
+    su = build(sc)
+    assert supported(su) is None
+    fast = simulate_fast(su)
+    slow, _ = run(sc, engine="readable")
+    assert fast.meta["engine"] == "fast" and len(fast.t) == len(slow.t) > 0
+    for key in ("q", "tau", "lam", "theta_ki_hat", "theta_md_hat"):
+        np.testing.assert_allclose(fast[key], slow[key], rtol=1e-9, atol=1e-12)
     sc = load_scenario("planar", ["controller.kind=arimoto", "sim.duration=0.05"])
-    assert "baselines" in supported(build(sc))
+    assert "paper's law only" in supported(build(sc))
+    with pytest.raises(ValueError, match="paper's law only"):
+        FastController(build(sc).controller)
 
 
 def test_fast_controller_step_equals_the_readable_controller():

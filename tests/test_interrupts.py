@@ -24,8 +24,21 @@ from visforce.runlog import RunLog
 from visforce.scenario import load_scenario
 from visforce.sweep import run_sweep
 
-# the RBF normal model of the curve runs on the readable engine: ~0.7 s per simulated second
+# the curve of Sec. IV-B, noise-free
 CURVE = ["curve", "--set", "noise.enabled=false"]
+# a run that lasts: 600 s of a held target at 50 RK4 substeps a period, ~10 s of wall time even
+# on the compiled loop (the first progress line comes after 2 s), with a 600 s log's memory
+HELD = [
+    "planar",
+    "--set",
+    "noise.enabled=false",
+    "--set",
+    "task.image_velocity=[0.0, 0.0]",
+    "--set",
+    "sim.substeps=50",
+    "--duration",
+    "600",
+]
 
 
 def _start(args: list[str]) -> subprocess.Popen:
@@ -67,22 +80,22 @@ def _csv_rows(path: Path) -> list[dict]:
 
 
 def test_sigterm_on_run_keeps_the_partial_log(tmp_path):
-    p = _start(["run", *CURVE, "--duration", "10", "--out", str(tmp_path), "--no-figures"])
-    _wait_for(p, lambda line: line.startswith("curve ["))
+    p = _start(["run", *HELD, "--out", str(tmp_path), "--no-figures"])
+    _wait_for(p, lambda line: line.startswith("planar ["))
     p.send_signal(signal.SIGTERM)
     p.communicate(timeout=60)
     assert p.returncode == 130
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["interrupted"] is True
-    assert 0 < len(RunLog.load(tmp_path / "log.npz").t) < 10000
+    assert 0 < len(RunLog.load(tmp_path / "log.npz").t) < 600_000
     assert json.loads((tmp_path / MANIFEST).read_text())["status"] == "interrupted"
 
 
 def test_a_stopped_run_interrupted_exits_130_not_3(tmp_path):
     """contact_lost trips at 0.02 s, but the loop runs on; Ctrl-C then wins over the status."""
-    p = _start(["run", *CURVE, "--set", "task.force_mean=-3", "--set", "task.force_amplitude=0",
-                "--duration", "10", "--out", str(tmp_path), "--no-figures"])  # fmt: skip
-    _wait_for(p, lambda line: line.startswith("curve ["))
+    p = _start(["run", *HELD, "--set", "task.force_mean=-3", "--set", "task.force_amplitude=0",
+                "--out", str(tmp_path), "--no-figures"])  # fmt: skip
+    _wait_for(p, lambda line: line.startswith("planar ["))
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=60)
     assert p.returncode == 130

@@ -113,17 +113,20 @@ def test_sigkill_leaves_no_corrupt_or_half_written_file(tmp_path):
 
 
 def test_ctrl_c_saves_the_partial_log_marked_interrupted(tmp_path):
-    """SIGINT during a readable-loop run (RBF: no fast path) -> exit 130, partial outputs."""
+    """SIGINT during a run (600 s of a held target at 50 substeps: ~10 s of wall time) -> exit
+    130, partial outputs."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     p = subprocess.Popen(
-        [*_visforce(), "run", "curve", "--set", "noise.enabled=false", "--out", str(tmp_path),
+        [*_visforce(), "run", "planar", "--set", "noise.enabled=false", "--set",
+         "task.image_velocity=[0.0, 0.0]", "--set", "sim.substeps=50", "--duration", "600",
+         "--out", str(tmp_path),
          "--no-figures"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True,
     )  # fmt: skip
     # wait until the loop reports progress (it does after ~2 s of simulating), then interrupt
     deadline = time.monotonic() + 120
     for line in p.stdout:
-        if line.startswith("curve [") or time.monotonic() > deadline:
+        if line.startswith("planar [") or time.monotonic() > deadline:
             break
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=60)
@@ -131,4 +134,4 @@ def test_ctrl_c_saves_the_partial_log_marked_interrupted(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["complete"] is False
     log = RunLog.load(Path(tmp_path) / "log.npz")
-    assert 0 < len(log.t) < 10000 and np.all(np.isfinite(log["tau"]))
+    assert 0 < len(log.t) < 600_000 and np.all(np.isfinite(log["tau"]))

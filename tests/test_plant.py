@@ -1,5 +1,7 @@
-"""The constrained plant (visforce.plant): KKT dynamics, the fast 2-link kernel, static and
-centripetal contact forces derived by hand, and energy conservation of the unforced system.
+"""The constrained plant (visforce.plant, over the compiled kernels of visforce.core.plant):
+static and centripetal contact forces derived by hand, and energy conservation of the unforced
+system (run through FastPlant, the public one-call period). The kernels themselves are checked
+against a NumPy KKT re-derivation in tests/test_core_plant.py.
 """
 
 from __future__ import annotations
@@ -9,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from visforce.plant import ConstrainedPlant, TwoLinkKernel
+from visforce.core.plant import FastPlant
+from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.surface import PlaneSurface, SineSurface
 
@@ -43,56 +46,7 @@ def tangent_velocity(plant: ConstrainedPlant, q: np.ndarray, speed: float) -> np
     return np.linalg.solve(Jm, speed * t)
 
 
-# ----------------------------------------------------------------------------- the kernel
-@pytest.mark.parametrize("surface_name", ["plane", "sine"])
-@pytest.mark.parametrize("gravity", [0.0, 9.81])
-def test_kernel_accel_equals_kkt_solve(surface_name: str, gravity: float) -> None:
-    surface = PlaneSurface(gamma_s=0.3, c=-0.5) if surface_name == "plane" else SineSurface(A, B)
-    arm = make_arm(
-        gravity,
-        joint_friction=B_FULL,
-        link_lengths=[0.43, 0.37],
-        com_fractions=[0.35, 0.62],
-        inertias=[0.31, 0.047],
-    )
-    plant = ConstrainedPlant(arm, surface, contact_friction=BT_ANISO, baumgarte=50.0)
-    kernel = TwoLinkKernel(plant)
-    rng = np.random.default_rng(200 + int(gravity) + len(surface_name))
-    worst = 0.0
-    for _ in range(N_STATES // 2):  # x2 parametrised gravities = N_STATES per surface
-        q = np.array([rng.uniform(-math.pi, math.pi), rng.choice([-1, 1]) * rng.uniform(0.3, 2.8)])
-        qd = rng.uniform(-2.0, 2.0, 2)
-        tau = rng.uniform(-20.0, 20.0, 2)
-        qdd, lam = plant.constrained_dynamics(q, qd, tau)
-        a1, a2, lk = kernel.accel(q[0], q[1], qd[0], qd[1], tau[0], tau[1])
-        worst = max(worst, rel_err([a1, a2, lk], [*qdd, lam]))
-    # two solutions of the same 3x3 linear system (LU against Schur complement) whose condition
-    # number stays below ~1e2 here: 1e-10 relative is rounding
-    assert worst < 1e-10
-
-
-def test_kernel_step_equals_plant_step() -> None:
-    arm = make_arm(9.81, joint_friction=B_FULL, com_fractions=[0.4, 0.55])
-    plant = ConstrainedPlant(arm, SineSurface(A, B), contact_friction=BT_ANISO)
-    kernel = TwoLinkKernel(plant)
-    rng = np.random.default_rng(210)
-    for _ in range(20):
-        q = np.array([rng.uniform(-math.pi, math.pi), rng.uniform(0.3, 2.8)])
-        qd = rng.uniform(-2.0, 2.0, 2)
-        tau = rng.uniform(-20.0, 20.0, 2)
-        q_p, qd_p = plant.step(q, qd, tau, 1e-3, substeps=2)
-        q_k = kernel.step(q[0], q[1], qd[0], qd[1], tau[0], tau[1], 1e-3, 2)
-        # the same RK4 stages in the same order: rounding only
-        assert rel_err(q_k[:2], q_p) < 1e-12
-        assert rel_err(q_k[2:], qd_p) < 1e-10
-
-
-def test_kernel_rejects_other_arms() -> None:
-    arm3 = PlanarArm([0.3, 0.3, 0.3], [1.0, 1.0, 1.0])
-    with pytest.raises(ValueError):
-        TwoLinkKernel(ConstrainedPlant(arm3, PlaneSurface()))
-
-
+# ----------------------------------------------------------------------------- friction
 def test_friction_matrix() -> None:
     arm = make_arm(joint_friction=B_FULL, link_lengths=[0.43, 0.37])
     plant = ConstrainedPlant(arm, PlaneSurface(), contact_friction=BT_ANISO)
@@ -216,21 +170,19 @@ def test_point_mass_on_curve_feels_centripetal_force(speed: float) -> None:
 
 # ----------------------------------------------------------------------------- energy
 def simulate_energy(plant: ConstrainedPlant, q0, qd0, T: float = 10.0, dt: float = 1e-3):
-    """Run the kernel unforced; return the energy, kinetic energy, distance and q histories."""
-    kernel = TwoLinkKernel(plant)
+    """Run the plant unforced; return the energy, kinetic energy, distance and q histories."""
+    fp = FastPlant(plant, q0, qd0, dt=dt, substeps=2)
     steps = int(round(T / dt))
     E = np.empty(steps + 1)
     T_kin = np.empty(steps + 1)
     dist = np.empty(steps + 1)
     qs = np.empty((steps + 1, 2))
-    q1, q2 = q0
-    w1, w2 = qd0
     arm = plant.arm
+    zero = np.zeros(2)
+    q, qd = np.array(q0, float), np.array(qd0, float)
     for k in range(steps + 1):
         if k:
-            q1, q2, w1, w2 = kernel.step(q1, q2, w1, w2, 0.0, 0.0, dt, 2)
-        q = np.array([q1, q2])
-        qd = np.array([w1, w2])
+            q, qd = (a.copy() for a in fp.step(zero))
         T_kin[k] = arm.kinetic_energy(q, qd)
         E[k] = T_kin[k] + arm.potential_energy(q)
         dist[k] = plant.constraint_violation(q)

@@ -6,9 +6,11 @@ import pytest
 from matplotlib.image import imread
 
 from visforce.analysis.animation import frame_indices
-from visforce.analysis.plots import FIGURE_NAMES
+from visforce.analysis.plots import figure_names
 from visforce.cli import main
 from visforce.runlog import RunLog
+
+FIGURE_NAMES = figure_names(2)  # the planar runs of this file
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,8 @@ from visforce.scenario import (
 from visforce.scenario_schema import flatten
 
 DATA = Path(__file__).parent / "data"
-BUILTINS = ("planar", "curve", "curve-robust")
+BUILTINS = ("planar", "curve", "curve-robust")  # with a resolved record from before issue 9
+ALL_BUILTINS = (*BUILTINS, "planar3")
 PLANAR_FILE = Path(__file__).parents[1] / "src/visforce/scenarios/planar.toml"
 
 
@@ -117,7 +118,7 @@ def test_builtin_chains():
     assert origins["name"] == "file curve-robust"
 
 
-@pytest.mark.parametrize("name", BUILTINS)
+@pytest.mark.parametrize("name", ALL_BUILTINS)
 def test_to_toml_is_flat_resolved_and_replays(name, tmp_path):
     s = load_scenario(name, ["gains.alpha=2.5"])
     text = s.to_toml()

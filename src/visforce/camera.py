@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.core import camera as _k
+
 Array = NDArray[np.float64]
 
 
@@ -61,6 +63,35 @@ class Camera:
         t = math.radians(self.tilt_deg)
         return math.cos(t), math.sin(t)
 
+    @property
+    def params(self) -> Array:
+        """(10,) float64: ``[f, depth, beta_u, beta_v, u0, v0, p_x, p_y, cos tilt, sin tilt]``.
+
+        The camera as the kernels of :mod:`visforce.core.camera` take it (computed once, cached;
+        do not write into it).
+        """
+        cached = self.__dict__.get("_params")
+        if cached is None:
+            ct, st = self._ct_st
+            cached = np.array(
+                [
+                    self.focal_length,
+                    self.depth,
+                    self.pixel_scale[0],
+                    self.pixel_scale[1],
+                    self.principal_point[0],
+                    self.principal_point[1],
+                    self.axis_point[0],
+                    self.axis_point[1],
+                    ct,
+                    st,
+                ],
+                dtype=np.float64,
+            )
+            cached.flags.writeable = False
+            object.__setattr__(self, "_params", cached)
+        return cached
+
     def camera_frame(self, r: ArrayLike) -> Array:
         """(X_c, Y_c, Z_c) : (3,) m, the point r expressed in the camera frame."""
         ct, st = self._ct_st
@@ -68,10 +99,19 @@ class Camera:
         v = r[1] - self.axis_point[1]
         return np.array([ct * u, v, self.depth + st * u])
 
-    def lens_distance(self, r: ArrayLike) -> float:
-        """Z_c - f : m, positive while the point is in front of the lens."""
-        ct, st = self._ct_st
-        return self.depth + st * (r[0] - self.axis_point[0]) - self.focal_length
+    def lens_distance(self, r: ArrayLike) -> float | Array:
+        """Z_c - f : m, positive while the point is in front of the lens.
+
+        ``r`` is one point (2,) (returns a float) or many, (2, ...) (returns an array of the
+        trailing shape).
+        """
+        r = np.asarray(r, dtype=np.float64)
+        if r.ndim == 1:
+            return float(_k.project(self.params, r, np.empty(2)))
+        R = r.reshape(2, -1)
+        out = np.empty(R.shape[1])
+        _k.lens_distances(self.params, R, out)
+        return out.reshape(r.shape[1:])
 
     def project(self, r: ArrayLike) -> Array:
         """Image position x : (2,) px of the plane point r : (2,) m.
@@ -81,34 +121,17 @@ class Camera:
         FeatureBehindCamera
             When ``Z_c - f <= 0``.
         """
-        ct, st = self._ct_st
-        u = r[0] - self.axis_point[0]
-        v = r[1] - self.axis_point[1]
-        den = self.depth + st * u - self.focal_length
+        x = np.empty(2)
+        den = _k.project(self.params, np.asarray(r, dtype=np.float64), x)
         if den <= 0.0:
             raise FeatureBehindCamera(f"point ({r[0]:.4g}, {r[1]:.4g}) m is behind the camera")
-        f = self.focal_length
-        return np.array(
-            [
-                self.pixel_scale[0] * f * ct * u / den + self.principal_point[0],
-                self.pixel_scale[1] * f * v / den + self.principal_point[1],
-            ]
-        )
+        return x
 
     def jacobian(self, r: ArrayLike) -> Array:
         """Image Jacobian J_I(r) = dx/dr : (2, 2) px/m."""
-        ct, st = self._ct_st
-        u = r[0] - self.axis_point[0]
-        v = r[1] - self.axis_point[1]
-        den = self.depth + st * u - self.focal_length
-        f = self.focal_length
-        bu, bv = self.pixel_scale
-        return np.array(
-            [
-                [bu * f * ct * (den - st * u) / den**2, 0.0],
-                [-bv * f * v * st / den**2, bv * f / den],
-            ]
-        )
+        JI = np.empty((2, 2))
+        _k.image_jacobian(self.params, np.asarray(r, dtype=np.float64), JI)
+        return JI
 
     def back_project(self, x: ArrayLike) -> Array:
         """The plane point r : (2,) m that images at x : (2,) px (inverse of ``project``)."""

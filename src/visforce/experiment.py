@@ -32,7 +32,7 @@ from visforce.control.cheah2010 import (
     InitialEstimates,
     as_gain_matrix,
 )
-from visforce.estimators.dynamics import N_THETA_D
+from visforce.core.planar import n_theta_d, true_theta_d
 from visforce.estimators.kinematics import (
     CameraImageJacobian,
     PlanarImageKinematics,
@@ -56,9 +56,11 @@ from visforce.world import (
     estimated_camera,
     estimated_surface,
     image_path,
+    joint_rest,
     rbf_network,
     true_arm,
     true_camera,
+    true_start_posture,
     true_surface,
 )
 
@@ -74,11 +76,17 @@ __all__ = [
 def build(scenario: Scenario) -> Setup:
     """Build plant, sensors, controller and reference from a validated scenario.
 
+    Arms of n links: q0 is the closed-form inverse kinematics (``robot.elbow``) for two links,
+    else :func:`~visforce.world.true_start_posture` from ``robot.start_posture``; theta_d has
+    ``n_theta_d(n)`` entries; psi's options (``controller.k_psi``, ``q_rest``, and ``q_span``
+    from ``robot.joint_limits``, :func:`~visforce.world.joint_rest`) go to the controller.
+
     Raises
     ------
     SetupFault
         When the scenario cannot be set up (the image path passes behind the camera, the RBF
-        fit fails); :func:`run` reports it as a status.
+        fit fails, the start's inverse kinematics does not converge); :func:`run` reports it as
+        a status.
     """
     v = scenario.values
     arm = true_arm(v)
@@ -117,14 +125,20 @@ def build(scenario: Scenario) -> Setup:
         path,
         ForceProfile(task["force_mean"], task["force_amplitude"], task["force_frequency"]),
     )
-    q0 = arm.inverse_kinematics(r0, elbow_up=v["robot"]["elbow"] == "up")
+    if n == 2:
+        q0 = arm.inverse_kinematics(r0, elbow_up=v["robot"]["elbow"] == "up")
+    else:
+        try:
+            q0 = true_start_posture(arm, r0, v["robot"]["start_posture"])
+        except ValueError as exc:
+            raise SetupFault("unreachable", f"t = 0.0000 s (before the run): {exc}") from exc
     truth = true_parameters(v, arm, cam)
     # ---- belief: estimates and gains only
     est = v["estimates"]
     l_hat = np.array(est["link_lengths"])
     scale_hat = est["focal_length"] / (est["depth"] - est["focal_length"])
     scale_hat = scale_hat * np.array(est["pixel_scale"])
-    theta_d0 = truth.theta_d.copy() if est["dynamics"] == "true" else np.zeros(N_THETA_D)
+    theta_d0 = truth.theta_d.copy() if est["dynamics"] == "true" else np.zeros(n_theta_d(n))
     theta_ki0 = PlanarImageKinematics.theta_ki_from(scale_hat, l_hat)
     net = rbf_network(v)
     image_model = StructuralImageJacobian(n)
@@ -160,11 +174,12 @@ def build(scenario: Scenario) -> Setup:
         gamma=g["gamma"],
         K=as_gain_matrix(g["K"], 2),
         L_ki=as_gain_matrix(g["L_ki"], image_model.n_params),
-        L_d=as_gain_matrix(g["L_d"], N_THETA_D),
+        L_d=as_gain_matrix(g["L_d"], n_theta_d(n)),
         L_f=as_gain_matrix(g["L_f"], n),
         L_md=as_gain_matrix(g["L_md"], normal_model.n_params),
     )
     c = v["controller"]
+    q_rest, q_span = joint_rest(v)  # the arm's specified limits: known by design
     # gravity is a known constant of the environment (the masses it acts on are not known)
     options = ControllerOptions(
         rotation=c["rotation"],
@@ -178,6 +193,9 @@ def build(scenario: Scenario) -> Setup:
         sigma=v["adaptation"]["sigma"],
         deadzone_px=v["adaptation"]["deadzone_px"],
         radii=tuple(v["adaptation"][f"radius_{g}"] for g in ("d", "f", "md", "ki")),
+        k_psi=c["k_psi"],
+        q_rest=tuple(q_rest),
+        q_span=tuple(q_span),
     )
     if c["kind"] == "cheah2010":
         controller = Cheah2010Controller(gains, estimates, dt, options)
@@ -229,11 +247,14 @@ def fit_rbf_image_jacobian(
 def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
     """The true theta vectors the estimates are compared with (analysis only).
 
-    ``theta_md`` is constant only for a plane (constant normal); ``theta_ki`` only for an
-    untilted camera (constant gain). Otherwise those entries are NaN.
+    ``theta_md`` is constant only for a plane believed a plane (constant normals); ``theta_ki``
+    only for an untilted camera (constant gain). Otherwise those entries are NaN. ``theta_d`` is
+    :func:`visforce.core.planar.true_theta_d` (for two links ``arm.dynamic_parameters``, the
+    same values, kept so that the paper's scenarios stay bit-identical).
     """
     n = arm.n
-    theta_d = arm.dynamic_parameters(v["contact"]["friction"])
+    bt = v["contact"]["friction"]
+    theta_d = arm.dynamic_parameters(bt) if n == 2 else true_theta_d(arm, bt)
     theta_f = arm.link_lengths.copy()
     surf = true_surface(v)
     est = v["estimates"]
@@ -242,7 +263,7 @@ def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
     )
     if exact_normal:  # d_hat(r_hat) = d(r) everywhere: the normal error is zero
         theta_md = np.zeros(2 * n)
-    elif isinstance(surf, PlaneSurface):
+    elif isinstance(surf, PlaneSurface) and isinstance(estimated_surface(v), PlaneSurface):
         e = surf.normal(np.zeros(2)) - estimated_surface(v).normal(np.zeros(2))
         theta_md = PlanarImageKinematics.theta_md_from(arm.link_lengths, e)
     else:

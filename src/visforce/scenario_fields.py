@@ -28,13 +28,18 @@ class Field:
     Attributes
     ----------
     kind : {"float", "int", "bool", "str", "str_free", "name", "vector", "gain",
-            "scalar_or_vector"}
+            "scalar_or_vector", "intervals", "word_or_vector"}
+        ``"intervals"``: one ``[low, high]`` pair per entry (``low < high``, both within
+        ``low``/``high`` of the field), e.g. joint limits; ``"word_or_vector"``: one of
+        ``choices`` (a word such as ``"mid"``) or a vector of ``length`` numbers.
     unit : str
     doc : str
     low, high : float, optional, bounds (inclusive unless ``strict``)
     strict_low : bool, low bound excluded
     choices : tuple of str, for kind "str"
     length : int or callable(values) -> int, for vectors and gains
+    min_length, max_length : int, optional, bounds on a vector's entries where ``length`` is
+        None (``robot.link_lengths``: 2 to :data:`MAX_LINKS` links)
     default : value or callable(values) -> value or None
         What a scenario that omits the key gets (see :meth:`default_for`). A callable is for a
         default that depends on other keys (``robot.com_fractions``: one entry per link); it may
@@ -50,6 +55,8 @@ class Field:
     choices: tuple[str, ...] = ()
     length: int | Callable[[Mapping[str, Any]], int] | None = None
     default: Any = None
+    min_length: int | None = None
+    max_length: int | None = None
 
     def default_for(self, values: Mapping[str, Any]) -> Any:
         """The default for a scenario whose other values are ``values`` (nested; its
@@ -76,9 +83,18 @@ class Field:
         if self.kind == "str":
             return "one of " + ", ".join(f'"{c}"' for c in self.choices)
         if self.kind == "vector":
+            if not n and self.min_length is not None and self.max_length is not None:
+                return (
+                    f"an array of {self.min_length} to {self.max_length} finite numbers{rng}{unit}"
+                )
             return f"an array of {n if n else 'N'} finite numbers{rng}{unit}"
         if self.kind == "scalar_or_vector":
             return f"a number or an array of {n if n else 'N'} numbers{rng}{unit}"
+        if self.kind == "intervals":
+            return f"an array of {n if n else 'N'} pairs [low, high] with low < high{rng}{unit}"
+        if self.kind == "word_or_vector":
+            words = " or ".join(f'"{c}"' for c in self.choices)
+            return f"{words}, or an array of {n if n else 'N'} finite numbers{rng}{unit}"
         if self.kind == "gain":
             return (
                 f"a positive number (times the identity) or a symmetric positive definite "
@@ -154,7 +170,26 @@ def check_field(key: str, f: Field, v: Any, values: Mapping[str, Any]) -> Any:
             raise bad()
         return float(v)
     n = f._length(values)
-    if k in ("vector", "scalar_or_vector"):
+    if k == "word_or_vector" and isinstance(v, str):
+        if v not in f.choices:
+            raise bad()
+        return v
+    if k == "intervals":
+        pairs_ok = isinstance(v, list) and all(
+            isinstance(p, list) and len(p) == 2 and all(_is_number(x) for x in p) for p in v
+        )
+        if not pairs_ok:
+            raise bad()
+        if n is not None and len(v) != n:
+            raise bad(f"must have {n} pairs [low, high] (one per joint), got {len(v)}")
+        if not all(in_range(as_float(key, x)) for p in v for x in p):
+            raise bad()
+        out = [[float(p[0]), float(p[1])] for p in v]
+        for i, (lo, hi) in enumerate(out):
+            if not lo < hi:
+                raise bad(f"entry {i + 1} [{lo:g}, {hi:g}] must have low < high")
+        return out
+    if k in ("vector", "scalar_or_vector", "word_or_vector"):
         if k == "scalar_or_vector" and _is_number(v):
             if not in_range(as_float(key, v)):
                 raise bad()
@@ -163,6 +198,9 @@ def check_field(key: str, f: Field, v: Any, values: Mapping[str, Any]) -> Any:
             raise bad()
         if n is not None and len(v) != n:
             raise bad(f"must have {n} entries, got {len(v)}")
+        lo_n, hi_n = f.min_length or 0, f.max_length
+        if n is None and (len(v) < lo_n or (hi_n is not None and len(v) > hi_n)):
+            raise bad(f"must have {lo_n} to {hi_n} entries, got {len(v)}")
         if not all(in_range(as_float(key, x)) for x in v):
             raise bad()
         return [float(x) for x in v]

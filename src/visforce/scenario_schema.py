@@ -10,11 +10,22 @@ Defaults that depend on the arm's number of links are callables of the scenario'
 ``estimates.link_lengths`` is the paper's (0.4, 0.5) for two links and has no default otherwise
 (give one entry per link). The gains sized to a model (``gains.L_*``) default to a scalar, which
 fits any size. ``visforce show SCENARIO`` prints every key with its unit, meaning and origin.
+
+Arms of n links (SPEC section 8): ``robot.joint_limits`` (default [-pi, pi] per joint: no limit
+beyond one turn, so that ``q_span`` is 2 pi) set the range the redundancy term psi keeps the
+joints in (``controller.k_psi``, ``controller.q_rest``) and that ``joints.png`` draws; the plant
+does not enforce them. ``robot.start_posture`` (default 0 then 1 rad per joint, an elbow-up
+bend away from the straight-arm singularity) seeds the inverse kinematics of the start for
+n > 2; two-link arms use the closed form and ``robot.elbow``. ``theta_d`` has
+``n_theta_d(n) = n (n + 3)`` entries (10 for two links, 18 for three), so ``gains.L_d`` is sized
+to it. The RBF models and the baselines are two-link only: other arms are refused
+(:func:`visforce.task_checks.check_consistency`).
 """
 
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,7 +33,7 @@ import numpy as np
 
 from visforce.scenario_fields import Field
 
-__all__ = ["MONITOR_MODES", "SCHEMA", "SECTIONS", "flatten", "suggest", "unflatten"]
+__all__ = ["MAX_LINKS", "MONITOR_MODES", "SCHEMA", "SECTIONS", "flatten", "suggest", "unflatten"]
 
 
 def n_joints(v: Mapping[str, Any]) -> int:
@@ -48,6 +59,23 @@ def _n_params(v: Mapping[str, Any], model_key: str, rbf_outputs: int) -> int:
 def _per_link(value: float) -> Any:
     """A default of one ``value`` per link."""
     return lambda v: [value] * n_joints(v)
+
+
+def _n_theta_d(v: Mapping[str, Any]) -> int:
+    """Length of theta_d for the scenario's arm (:func:`visforce.core.planar.n_theta_d`)."""
+    from visforce.core.planar import n_theta_d  # noqa: PLC0415 (numba: only when sizing L_d)
+
+    return int(n_theta_d(n_joints(v)))
+
+
+def _full_turn(v: Mapping[str, Any]) -> list[list[float]]:
+    """The default joint limits: [-pi, pi] per joint."""
+    return [[-math.pi, math.pi] for _ in range(n_joints(v))]
+
+
+def _bent(v: Mapping[str, Any]) -> list[float]:
+    """The default IK seed: 0 rad at the base, then 1 rad per joint (elbow-up bend)."""
+    return [0.0] + [1.0] * (n_joints(v) - 1)
 
 
 def _paper_estimate(v: Mapping[str, Any]) -> list[float] | None:
@@ -93,6 +121,8 @@ def _mode(doc: str, default: str) -> Field:
 
 
 MONITOR_MODES = ("stop", "warn", "off")
+#: The most links an arm may have (theta_d grows as n (n + 3)).
+MAX_LINKS = 10
 
 SCHEMA: dict[str, Field] = {
     "name": Field(
@@ -109,8 +139,17 @@ SCHEMA: dict[str, Field] = {
     ),
     "sim.substeps": Field("int", "", "RK4 steps per control period", low=1, high=1000, default=2),
     "sim.seed": Field("int", "", "noise seed (numpy Generator)", low=0, high=2**63 - 1, default=0),
-    "robot.link_lengths": _posvec("m", "true link lengths", [0.43, 0.43]),
-    "robot.link_masses": _posvec("kg", "true link masses", [17.4, 4.8]),
+    "robot.link_lengths": Field(
+        "vector",
+        "m",
+        "true link lengths (2 to 10 links)",
+        low=0.0,
+        strict_low=True,
+        min_length=2,
+        max_length=MAX_LINKS,
+        default=[0.43, 0.43],
+    ),
+    "robot.link_masses": _posvec("kg", "true link masses", [17.4, 4.8], n_joints),
     "robot.com_fractions": _vec(
         "",
         "centre of mass / link length (0.5: uniform links)",
@@ -129,6 +168,24 @@ SCHEMA: dict[str, Field] = {
     ),
     "robot.gravity": _nonneg("m/s^2", "gravity along -y; 0 = arm in a horizontal plane", 0.0),
     "robot.elbow": _one_of("start configuration: up (q2 > 0) or down", "up", "up", "down"),
+    "robot.joint_limits": Field(
+        "intervals",
+        "rad",
+        "[low, high] per joint: the range psi keeps the joints in and joints.png draws "
+        "(not enforced by the plant)",
+        low=-2.0 * math.pi,
+        high=2.0 * math.pi,
+        length=n_joints,
+        default=_full_turn,
+    ),
+    "robot.start_posture": _vec(
+        "rad",
+        "seed of the start's inverse kinematics for n > 2 (2 links: closed form, robot.elbow)",
+        _bent,
+        n_joints,
+        low=-2.0 * math.pi,
+        high=2.0 * math.pi,
+    ),
     "contact.friction": _nonneg("N s/m", "tangential viscous contact friction B_t", 1.0),
     "contact.baumgarte": _nonneg("1/s", "Baumgarte constraint stabilisation rate w", 50.0),
     "surface.kind": _one_of(
@@ -168,7 +225,14 @@ SCHEMA: dict[str, Field] = {
     "estimates.focal_length": _pos("m", "f_hat", 0.04),
     "estimates.depth": _pos("m", "z_hat", 0.5),
     "estimates.pixel_scale": _posvec("px/m", "beta_hat", [8000.0, 8000.0]),
+    "estimates.surface_kind": _one_of(
+        "believed surface: plane (estimates.gamma_s, c) or sine (estimates.a, b)",
+        "plane",
+        "plane",
+        "sine",
+    ),
     "estimates.gamma_s": _num("", "plane slope estimate: d_hat = (1, gamma_s)/norm", 0.3),
+    "estimates.c": _num("m", "plane offset estimate c_hat", -0.52),
     "estimates.a": _num("rad/m", "sine surface estimate a_hat", 3.1337),
     "estimates.b": _num("rad", "sine surface estimate b_hat", -1.4292),
     "estimates.dynamics": _one_of("theta_d_hat(0): zero or true", "zero", "zero", "true"),
@@ -198,7 +262,7 @@ SCHEMA: dict[str, Field] = {
     "gains.L_ki": _gain(
         "adaptation gain of theta_ki", lambda v: _n_params(v, "image_model", 2), 0.002
     ),
-    "gains.L_d": _gain("adaptation gain of theta_d", 10, 0.002),
+    "gains.L_d": _gain("adaptation gain of theta_d (n (n + 3) entries)", _n_theta_d, 0.002),
     "gains.L_f": _gain("adaptation gain of theta_f", n_joints, 0.002),
     "gains.L_md": _gain(
         "adaptation gain of theta_md", lambda v: _n_params(v, "normal_model", 1), 0.002
@@ -236,6 +300,20 @@ SCHEMA: dict[str, Field] = {
     ),
     "controller.adapt": Field(
         "bool", doc="false: the same law with frozen estimates", default=True
+    ),
+    "controller.k_psi": _nonneg(
+        "1/s", "redundancy gain: psi = -k_psi grad c(q) in (23) (n > 2; 0 = off)", 0.0
+    ),
+    "controller.q_rest": Field(
+        "word_or_vector",
+        "rad",
+        "rest posture of c(q) = 1/2 sum ((q - q_rest) / span)^2: mid (of robot.joint_limits) "
+        "or one angle per joint",
+        choices=("mid",),
+        length=n_joints,
+        low=-2.0 * math.pi,
+        high=2.0 * math.pi,
+        default="mid",
     ),
     "baseline.alpha": _pos("1/s", "arimoto, naive-image: position error gain", 10.0),
     "baseline.K_s": _pos("N m s/rad", "arimoto, naive-image: sliding-vector gain", 20.0),

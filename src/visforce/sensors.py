@@ -24,12 +24,13 @@ force noise (SPEC section 7). It adds filter dynamics the paper's proof does not
 
 The first sample has no difference: its error rate is taken as 0 (``xdot_meas(0) = xd_d(0)``).
 All noise comes from one seeded
-``numpy.random.Generator``.
+``numpy.random.Generator``. The filters themselves are the compiled kernel
+:func:`visforce.core.sensors.sensor_step` (their one implementation, shared with the compiled
+loop); :meth:`Sensors.measure` draws the noise and calls it.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,7 @@ from numpy.typing import NDArray
 
 from visforce.camera import Camera
 from visforce.control.base import Measurement
+from visforce.core.sensors import make_sensors, sensor_step
 from visforce.robot import PlanarArm
 
 Array = NDArray[np.float64]
@@ -83,20 +85,26 @@ class Sensors:
     def __post_init__(self) -> None:
         if self.image_velocity not in VELOCITY_SOURCES:
             raise ValueError(f"image_velocity must be one of {VELOCITY_SOURCES}")
-        tau = 1.0 / (2.0 * math.pi * self.image_velocity_cutoff)
-        self._a = self.dt / (self.dt + tau)
-        if self.image_error_cutoff > 0.0:
-            tau_e = 1.0 / (2.0 * math.pi * self.image_error_cutoff)
-            self._a_err = self.dt / (self.dt + tau_e)
-        else:
-            self._a_err = 0.0
         self.reset()
 
-    def reset(self) -> None:
-        """Forget the velocity filter's history."""
-        self._prev_err: Array | None = None
-        self._err_f: Array | None = None
-        self._vel = np.zeros(2)
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the filters' history; with a seed, also re-seed the noise.
+
+        Parameters
+        ----------
+        seed : int, optional
+            When given, ``rng`` becomes ``numpy.random.default_rng(seed)``: a setup reset with
+            the seed it was built with reruns bit-identically.
+
+        The kernel's parameters are (re)read from the fields here, so a field changed after
+        construction takes effect at the next reset.
+        """
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self._model, self._data = make_sensors(self)
+        self._a = self._model.a_vel  # the filter coefficients (read by the compiled loop)
+        self._a_err = self._model.a_err
+        self._img = np.zeros(2)  # this sample's image noise, px
 
     def true_image(self, q: Array, qd: Array) -> tuple[Array, Array]:
         """The true image position (2,) px and velocity (2,) px/s of the tool."""
@@ -126,28 +134,13 @@ class Sensors:
         x_true, xdot_true : (2,) px, px/s, the true image position and velocity
         x_d, xd_d : (2,) px, px/s, the desired image position and velocity at this sample
         """
-        if self.image_sigma > 0.0:
-            x = x_true + self.image_sigma * self.rng.standard_normal(2)
-        else:
-            x = x_true.copy()
-        if self._a_err > 0.0:
-            err = x - x_d
-            self._err_f = (
-                err if self._err_f is None else self._err_f + self._a_err * (err - self._err_f)
-            )
-            x = x_d + self._err_f
-        lam_m = lam + self.force_sigma * self.rng.standard_normal() if self.force_sigma else lam
-        lam_m = lam_m + self.force_bias if self.force_bias else lam_m
-        mode = self.image_velocity
-        if mode == "true":
-            xdot = xdot_true.copy()
-        else:
-            err = x - x_d
-            diff = np.zeros(2) if self._prev_err is None else (err - self._prev_err) / self.dt
-            if mode == "difference":
-                xdot = xd_d + diff
-            else:
-                self._vel = self._vel + self._a * (diff - self._vel)
-                xdot = xd_d + self._vel
-            self._prev_err = err
+        if self.image_sigma > 0.0:  # the draws in this order: see core.sensors.draw_noise
+            self._img[:] = self.image_sigma * self.rng.standard_normal(2)
+        f_noise = self.force_sigma * self.rng.standard_normal() if self.force_sigma else 0.0
+        x = np.empty(2)
+        xdot = np.empty(2)
+        lam_m = sensor_step(
+            self._model, self._data, x_true, xdot_true, float(lam), x_d, xd_d, self._img,
+            f_noise, x, xdot,
+        )  # fmt: skip
         return Measurement(t, q.copy(), qd.copy(), x, xdot, float(lam_m))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from visforce.analysis.metrics import summarize
-from visforce.estimators.dynamics import N_THETA_D
+from visforce.core.planar import n_theta_d
 from visforce.runlog import RunLog
 from visforce.scenario import Scenario
 
@@ -57,7 +57,7 @@ def not_started(scenario: Scenario, fault: SetupFault) -> tuple[RunLog, dict]:
     """The log (every column of a run, 0 rows) and summary of a run that could not start."""
     n = len(scenario.get("robot.link_lengths"))
     widths = {"q": n, "qd": n, "x": 2, "x_meas": 2, "xdot": 2, "xdot_meas": 2, "x_d": 2,
-              "xdot_d": 2, "tau": n, "s": n, "theta_d_hat": N_THETA_D, "theta_f_hat": n,
+              "xdot_d": 2, "tau": n, "s": n, "theta_d_hat": n_theta_d(n), "theta_f_hat": n,
               "theta_md_hat": 0, "theta_ki_hat": 0}  # fmt: skip
     data = {k: np.zeros((0, widths[k]) if k in widths else 0) for k in _COLUMNS}
     dt = 1.0 / scenario.get("sim.control_rate")

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from visforce.camera import FeatureBehindCamera
 from visforce.control.cheah2010 import Cheah2010Controller
-from visforce.plant import ConstrainedPlant, TwoLinkKernel
+from visforce.plant import ConstrainedPlant
 from visforce.runlog import RunLog
 from visforce.sensors import Sensors
 from visforce.trajectory import TaskReference
@@ -103,7 +103,6 @@ def _simulate(
         "theta_ki_hat": (len(c.theta_ki),),
     }
     log = {k: np.full((N, *shape), np.nan) for k, shape in cols.items()}
-    kernel = TwoLinkKernel(plant) if n == 2 else None
     q = np.array(q0, dtype=float)
     qd = np.array(qd0, dtype=float)
     tau_prev = np.zeros(n)
@@ -111,7 +110,7 @@ def _simulate(
     done = [0]  # rows completely logged, kept current by _steps
     try:
         k_done, status, message = _steps(
-            plant, sensors, c, reference, q, qd, tau_prev, kernel, N, dt, substeps, log,
+            plant, sensors, c, reference, q, qd, tau_prev, N, dt, substeps, log,
             progress, every, duration, done,
         )  # fmt: skip
     except KeyboardInterrupt:  # Ctrl-C: keep what the run has, marked incomplete
@@ -127,7 +126,7 @@ def _simulate(
 
 
 def _steps(
-    plant, sensors, c, reference, q, qd, tau_prev, kernel, N, dt, substeps, log, progress,
+    plant, sensors, c, reference, q, qd, tau_prev, N, dt, substeps, log, progress,
     every, duration, done,
 ):  # fmt: skip
     """The loop body of :func:`simulate`; returns (samples logged, status, message)."""
@@ -135,10 +134,7 @@ def _steps(
     k_done = 0
     for k in range(N):
         t = k * dt
-        if kernel is not None:
-            lam = kernel.accel(q[0], q[1], qd[0], qd[1], tau_prev[0], tau_prev[1])[2]
-        else:
-            lam = plant.contact_force(q, qd, tau_prev)
+        lam = plant.contact_force(q, qd, tau_prev)
         try:
             x_true, xdot_true = sensors.true_image(q, qd)
         except FeatureBehindCamera as exc:
@@ -178,12 +174,7 @@ def _steps(
         if not (np.all(np.isfinite(tau)) and math.isfinite(lam)):
             status, message = "diverged", f"t = {t:.4f} s: non-finite torque or contact force"
             break
-        if kernel is not None:
-            q1, q2, w1, w2 = kernel.step(q[0], q[1], qd[0], qd[1], tau[0], tau[1], dt, substeps)
-            q = np.array([q1, q2])
-            qd = np.array([w1, w2])
-        else:
-            q, qd = plant.step(q, qd, tau, dt, substeps)
+        q, qd = plant.step(q, qd, tau, dt, substeps)
         tau_prev = tau
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             status, message = "diverged", f"t = {t + dt:.4f} s: non-finite joint state"

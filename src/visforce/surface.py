@@ -6,7 +6,9 @@ surface pushes the tool towards free space. The signed distance to the surface i
 ``Psi / |grad Psi|`` (negative: penetration).
 
 Every surface offers the same interface: ``value``, ``gradient``, ``hessian`` and ``normal``, so the
-plant, the controller's belief and the analysis treat a plane and a curve alike.
+plant, the controller's belief and the analysis treat a plane and a curve alike. A surface is a
+kind code and a parameter array (:attr:`Surface.kind`, :attr:`Surface.params`); the mathematics
+lives once, in the compiled kernels of :mod:`visforce.core.surface`, and these methods wrap them.
 """
 
 from __future__ import annotations
@@ -18,40 +20,64 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.core import surface as _k
+
 Array = NDArray[np.float64]
+
+
+def _point(r: ArrayLike) -> Array:
+    return np.asarray(r, dtype=np.float64)
 
 
 class Surface(ABC):
     """A scalar constraint function Psi(r) of the tool position r (m)."""
 
+    @property
     @abstractmethod
+    def kind(self) -> int:
+        """The kernel kind code (:data:`visforce.core.surface.PLANE`, ``SINE``)."""
+
+    @property
+    @abstractmethod
+    def params(self) -> Array:
+        """(2,) float64: the kind's parameters for the kernels."""
+
+    def _eval(self, r: ArrayLike) -> tuple[float, Array, Array]:
+        g = np.empty(2)
+        H = np.empty((2, 2))
+        psi = _k.surface_eval(self.kind, self.params, _point(r), g, H)
+        return float(psi), g, H
+
     def value(self, r: ArrayLike) -> float:
         """Psi(r) : the constraint value (units of the surface's parameterisation)."""
+        return self._eval(r)[0]
 
-    @abstractmethod
     def gradient(self, r: ArrayLike) -> Array:
         """dPsi/dr : (2,)."""
+        return self._eval(r)[1]
 
-    @abstractmethod
     def hessian(self, r: ArrayLike) -> Array:
         """d^2 Psi / dr^2 : (2, 2)."""
+        return self._eval(r)[2]
 
-    @abstractmethod
     def terms(self, rx: float, ry: float) -> tuple[float, float, float, float, float, float]:
-        """Psi, its gradient and Hessian as plain floats (the simulator's fast path).
+        """Psi, its gradient and Hessian as plain floats.
 
         Returns ``(psi, g_x, g_y, H_xx, H_xy, H_yy)``.
         """
+        psi, g, H = self._eval((rx, ry))
+        return psi, float(g[0]), float(g[1]), float(H[0, 0]), float(H[0, 1]), float(H[1, 1])
 
     def normal(self, r: ArrayLike) -> Array:
         """d(r) = grad Psi / |grad Psi| : (2,), unit normal pointing into free space."""
-        g = self.gradient(r)
-        return g / math.hypot(g[0], g[1])
+        d = np.empty(2)
+        _k.surface_normal(self.kind, self.params, _point(r), d)
+        return d
 
     def distance(self, r: ArrayLike) -> float:
         """First-order signed distance Psi / |grad Psi| : m (negative inside the surface)."""
-        g = self.gradient(r)
-        return self.value(r) / math.hypot(g[0], g[1])
+        psi, g, _ = self._eval(r)
+        return psi / math.hypot(g[0], g[1])
 
 
 @dataclass(frozen=True)
@@ -69,20 +95,13 @@ class PlaneSurface(Surface):
     gamma_s: float = 0.0
     c: float = -0.52
 
-    def value(self, r: ArrayLike) -> float:
-        return float(r[0] + self.gamma_s * r[1] + self.c)
+    @property
+    def kind(self) -> int:
+        return _k.PLANE
 
-    def gradient(self, r: ArrayLike) -> Array:
-        return np.array([1.0, self.gamma_s])
-
-    def hessian(self, r: ArrayLike) -> Array:
-        return np.zeros((2, 2))
-
-    def normal(self, r: ArrayLike) -> Array:
-        return np.array([1.0, self.gamma_s]) / math.hypot(1.0, self.gamma_s)
-
-    def terms(self, rx: float, ry: float) -> tuple[float, float, float, float, float, float]:
-        return rx + self.gamma_s * ry + self.c, 1.0, self.gamma_s, 0.0, 0.0, 0.0
+    @property
+    def params(self) -> Array:
+        return np.array([self.gamma_s, self.c], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -98,17 +117,10 @@ class SineSurface(Surface):
     a: float = 3.1337
     b: float = -1.4292
 
-    def value(self, r: ArrayLike) -> float:
-        return float(math.sin(self.a * r[0] + self.b) - r[1])
+    @property
+    def kind(self) -> int:
+        return _k.SINE
 
-    def gradient(self, r: ArrayLike) -> Array:
-        return np.array([self.a * math.cos(self.a * r[0] + self.b), -1.0])
-
-    def hessian(self, r: ArrayLike) -> Array:
-        h = -self.a * self.a * math.sin(self.a * r[0] + self.b)
-        return np.array([[h, 0.0], [0.0, 0.0]])
-
-    def terms(self, rx: float, ry: float) -> tuple[float, float, float, float, float, float]:
-        arg = self.a * rx + self.b
-        sn = math.sin(arg)
-        return sn - ry, self.a * math.cos(arg), -1.0, -self.a * self.a * sn, 0.0, 0.0
+    @property
+    def params(self) -> Array:
+        return np.array([self.a, self.b], dtype=np.float64)

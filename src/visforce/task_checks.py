@@ -4,8 +4,9 @@
   :func:`check_duration` refuses a run shorter than one control period or one whose estimate is
   over the budget (:data:`DEFAULT_MAX_LOG_BYTES`, or the environment variable
   ``VISFORCE_MAX_LOG_BYTES``).
-- :func:`check_consistency`: the cross-key checks (masses per link, camera depths, the start
-  point in view, in reach and on the surface, a ``"surface"`` path that can be driven, the path).
+- :func:`check_consistency`: the cross-key checks (masses per link, what arms of n != 2 links
+  cannot use, camera depths, the start point in view, in reach and on the surface, q_rest within
+  the joint limits, a ``"surface"`` path that can be driven, the path).
 - :func:`path_off_surface`: whether the desired image path x_d(t), back-projected through the true
   camera, stays on the true surface (within :data:`PATH_TOLERANCE`) over the whole run, sampled
   every :data:`PATH_CHECK_STEP` and at the end, up to where it leaves the camera's view or the
@@ -55,7 +56,7 @@ def log_row_floats(values: Mapping[str, Any]) -> dict[str, int]:
     dict
         Column name -> number of float64 entries per control sample.
     """
-    from visforce.estimators.dynamics import N_THETA_D  # noqa: PLC0415 (light import)
+    from visforce.core.planar import n_theta_d  # noqa: PLC0415
 
     n = len(values["robot"]["link_lengths"])
     est = values["estimates"]
@@ -66,7 +67,7 @@ def log_row_floats(values: Mapping[str, Any]) -> dict[str, int]:
     cols = {k: 1 for k in scalars}
     cols.update({k: n for k in ("q", "qd", "tau", "s")})
     cols.update({k: 2 for k in ("x", "x_meas", "xdot", "xdot_meas", "x_d", "xdot_d")})
-    cols.update({"theta_d_hat": N_THETA_D, "theta_f_hat": n, "theta_md_hat": md})
+    cols.update({"theta_d_hat": n_theta_d(n), "theta_f_hat": n, "theta_md_hat": md})
     cols.update({"theta_ki_hat": ki, "theta_ki_norm": 1, "theta_md_norm": 1})
     return cols
 
@@ -176,6 +177,8 @@ def check_consistency(v: Mapping[str, Any]) -> None:
     n = len(v["robot"]["link_lengths"])
     if len(v["robot"]["link_masses"]) != n:
         raise ScenarioError("robot.link_masses", f"must have {n} entries (one per link)")
+    if n != 2:
+        check_n_links(v)
     cam = true_camera(v)
     est_f, est_z = v["estimates"]["focal_length"], v["estimates"]["depth"]
     if est_z <= est_f:
@@ -195,11 +198,8 @@ def check_consistency(v: Mapping[str, Any]) -> None:
             "task.image_start",
             f"({u0:g}, {v0:g}) px is outside the {W:g} x {H:g} image (camera.image_size)",
         )
-    reach = sum(v["robot"]["link_lengths"])
-    if math.hypot(*r0) > reach or (
-        n == 2
-        and math.hypot(*r0) < abs(v["robot"]["link_lengths"][0] - v["robot"]["link_lengths"][1])
-    ):
+    inner, reach = reach_annulus(v["robot"]["link_lengths"])
+    if math.hypot(*r0) > reach or math.hypot(*r0) < inner:
         raise ScenarioError(
             "task.image_start",
             f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, outside the arm's reach",
@@ -211,6 +211,7 @@ def check_consistency(v: Mapping[str, Any]) -> None:
             f"back-projects to r = ({r0[0]:.4g}, {r0[1]:.4g}) m, {dist:.3g} m off the surface "
             "(the start point must lie on it; check surface.* and camera.*)",
         )
+    check_joint_rest(v)
     if v["task"]["image_path"] == "surface":
         from visforce.world import image_path  # noqa: PLC0415
 
@@ -227,12 +228,66 @@ def check_times(duration: float, step: float = PATH_CHECK_STEP) -> np.ndarray:
     return np.append(t, duration) if t.size == 0 or t[-1] < duration else t
 
 
-def _annulus(values: Mapping[str, Any]) -> tuple[float, float]:
-    """The radii ``(inner, outer)`` m that the arm's tool can reach (as the start check)."""
-    lengths = values["robot"]["link_lengths"]
+def reach_annulus(lengths: Any) -> tuple[float, float]:
+    """The radii ``(inner, outer)`` m that a planar arm's tool can reach: ``outer = sum l``,
+    ``inner = max(0, l_max - (sum l - l_max))`` (``|l1 - l2|`` for two links).
+
+    Parameters
+    ----------
+    lengths : (n,) m, the link lengths
+    """
+    lengths = [float(x) for x in lengths]
     outer = float(sum(lengths))
-    inner = abs(lengths[0] - lengths[1]) if len(lengths) == 2 else 0.0
+    if len(lengths) == 2:
+        inner = abs(lengths[0] - lengths[1])
+    else:  # as monitors.unreachable_time
+        j = int(np.argmax(lengths))
+        inner = max(0.0, lengths[j] - math.fsum(lengths[:j] + lengths[j + 1 :]))
+        outer = math.fsum(lengths)
     return float(inner), outer
+
+
+def check_n_links(v: Mapping[str, Any]) -> None:
+    """What an arm of n != 2 links cannot use: the RBF models (their ``rbf.q1_range``,
+    ``q2_range`` grid is two-dimensional) and the baselines (two-link closed forms).
+
+    Raises
+    ------
+    ScenarioError
+        On ``estimates.image_model``, ``estimates.normal_model`` or ``controller.kind``.
+    """
+    n = len(v["robot"]["link_lengths"])
+    for key in ("image_model", "normal_model"):
+        if v["estimates"][key] == "rbf":
+            raise ScenarioError(
+                f"estimates.{key}",
+                f'"rbf" is for two-link arms (its centres span q1 and q2), not {n} links: '
+                'use "structural"',
+            )
+    if v["controller"]["kind"] != "cheah2010":
+        raise ScenarioError(
+            "controller.kind",
+            f'the baselines are two-link controllers, not {n} links: use "cheah2010"',
+        )
+
+
+def check_joint_rest(v: Mapping[str, Any]) -> None:
+    """A ``controller.q_rest`` list must lie within ``robot.joint_limits``.
+
+    Raises
+    ------
+    ScenarioError
+        On ``controller.q_rest``, naming the joint and its limits.
+    """
+    rest = v["controller"]["q_rest"]
+    if rest == "mid":
+        return
+    for i, (r, (lo, hi)) in enumerate(zip(rest, v["robot"]["joint_limits"], strict=True)):
+        if not lo <= r <= hi:
+            raise ScenarioError(
+                "controller.q_rest",
+                f"joint {i + 1}: {r:g} rad is outside robot.joint_limits [{lo:g}, {hi:g}] rad",
+            )
 
 
 def path_off_surface(
@@ -264,7 +319,7 @@ def path_off_surface(
     cam = true_camera(values)
     surf = true_surface(values)
     path = image_path(values, cam)
-    inner, outer = _annulus(values)
+    inner, outer = reach_annulus(values["robot"]["link_lengths"])
     times = check_times(values["sim"]["duration"])
     first = None  # (t, dist, x, r) of the first sample beyond the tolerance
     worst = (0.0, 0.0)  # (t, dist) of the largest distance checked

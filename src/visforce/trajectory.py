@@ -2,7 +2,8 @@
 
 Two image paths: :class:`LinearImagePath` (a straight line at constant speed) and
 :class:`SurfaceImagePath` (the image of the true surface, followed at constant speed along one
-image axis; every sample back-projects onto the surface to rounding).
+image axis; every sample back-projects onto the surface to rounding). The vectorised surface
+and camera geometry it uses is :mod:`visforce.path_geometry` (re-exported here).
 """
 
 from __future__ import annotations
@@ -15,9 +16,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.control.base import Reference
-from visforce.surface import PlaneSurface, SineSurface, Surface
+from visforce.path_geometry import projection_terms, surface_terms
+from visforce.surface import Surface
 
 Array = NDArray[np.float64]
+
+__all__ = [
+    "ForceProfile",
+    "LinearImagePath",
+    "SurfaceImagePath",
+    "TaskReference",
+    "projection_terms",
+    "surface_terms",
+]
 
 
 @dataclass(frozen=True)
@@ -99,63 +110,6 @@ class TaskReference:
         """The reference at time t : s."""
         x, v, a = self.path.state(t)
         return Reference(x, v, a, self.force(t))
-
-
-def surface_terms(
-    surface: Surface, rx: Array, ry: Array
-) -> tuple[Array, Array, Array, Array, Array, Array]:
-    """Psi, its gradient and Hessian at many points, vectorised : each (N,).
-
-    Returns ``(psi, g_x, g_y, H_xx, H_xy, H_yy)`` as :meth:`Surface.terms` does for one point
-    (planes and sines in closed form, any other surface point by point).
-    """
-    rx = np.asarray(rx, float)
-    ry = np.asarray(ry, float)
-    one, zero = np.ones_like(rx), np.zeros_like(rx)
-    if isinstance(surface, PlaneSurface):
-        g = surface.gamma_s
-        return rx + g * ry + surface.c, one, g * one, zero, zero, zero
-    if isinstance(surface, SineSurface):
-        arg = surface.a * rx + surface.b
-        sn = np.sin(arg)
-        return sn - ry, surface.a * np.cos(arg), -one, -(surface.a**2) * sn, zero, zero
-    terms = np.vectorize(surface.terms, otypes=[float] * 6)
-    return tuple(np.broadcast_to(x, rx.shape) for x in terms(rx, ry))  # type: ignore[return-value]
-
-
-def projection_terms(camera: Any, rx: Array, ry: Array) -> tuple[Array, Array, Array]:
-    """The camera's projection, its Jacobian and its Hessians at many plane points.
-
-    The thin-lens model of :class:`visforce.camera.Camera` (``D = depth - f + sin(tilt) u``,
-    ``u = r_x - p_x``, ``v = r_y - p_y``)::
-
-        P_0 = beta_u f cos(tilt) u / D + u_0,   P_1 = beta_v f v / D + v_0
-
-    Returns
-    -------
-    P : (2, N) px
-    J : (2, 2, N) px/m, ``J[i, j] = dP_i / dr_j``
-    H : (2, 3, N) px/m^2, ``H[i] = (d2P_i/dr_x2, d2P_i/dr_x dr_y, d2P_i/dr_y2)``
-    """
-    t = math.radians(camera.tilt_deg)
-    ct, st = math.cos(t), math.sin(t)
-    f = camera.focal_length
-    bu, bv = camera.pixel_scale
-    E = camera.depth - f
-    u = np.asarray(rx, float) - camera.axis_point[0]
-    v = np.asarray(ry, float) - camera.axis_point[1]
-    D = E + st * u
-    zero = np.zeros_like(u)
-    P = np.array([bu * f * ct * u / D + camera.principal_point[0],
-                  bv * f * v / D + camera.principal_point[1]])  # fmt: skip
-    J = np.array([[bu * f * ct * E / D**2, zero], [-bv * f * v * st / D**2, bv * f / D]])
-    H = np.array(
-        [
-            [-2.0 * bu * f * ct * E * st / D**3, zero, zero],
-            [2.0 * bv * f * v * st**2 / D**3, -bv * f * st / D**2, zero],
-        ]
-    )
-    return P, J, H
 
 
 class SurfaceImagePath:

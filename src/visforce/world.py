@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from visforce.camera import Camera
 from visforce.estimators.rbf import RBFNetwork
@@ -70,19 +70,88 @@ def true_arm(v: Mapping[str, Any]) -> PlanarArm:
     )
 
 
+#: The start's inverse kinematics must reach the back-projected start point to this, m.
+IK_TOLERANCE = 1e-12
+
+
+def true_start_posture(
+    arm: PlanarArm, r0: ArrayLike, seed: ArrayLike, tol: float = IK_TOLERANCE, iters: int = 200
+) -> Array:
+    """The true start posture q0 of an n-link arm: damped Newton from ``seed`` onto h(q) = r0.
+
+    Least-norm steps ``dq = J^T (J J^T + mu^2 I)^{-1} (r0 - h(q))`` with the true kinematics
+    (q0 belongs to the simulator's world), ``mu^2 = min(1e-4 m^2, |r0 - h(q)|^2)`` (damped far
+    from the solution and near singular postures, plain Newton close to it), each step capped at
+    0.5 rad. Among the self-motion's postures it finds the one its steps reach from the seed
+    (least-norm steps move the joints as little as they can).
+
+    Parameters
+    ----------
+    arm : PlanarArm, the true arm
+    r0 : (2,) m, the start point (the back-projected image start)
+    seed : (n,) rad, ``robot.start_posture``
+    tol : float, m, required |h(q0) - r0|
+    iters : int, Newton steps at most
+
+    Returns
+    -------
+    q0 : (n,) rad
+
+    Raises
+    ------
+    ValueError
+        When ``|h(q) - r0|`` is still above ``tol`` after ``iters`` steps (out of reach, or a
+        seed whose steps stall at a singular posture).
+    """
+    r0 = np.asarray(r0, float)
+    q = np.array(seed, dtype=float)
+    err = np.inf
+    for _ in range(iters):
+        e = r0 - arm.forward_kinematics(q)
+        err = float(np.hypot(e[0], e[1]))
+        if err <= tol:
+            return q
+        J = arm.jacobian(q)
+        mu2 = min(1e-4, err * err)
+        dq = J.T @ np.linalg.solve(J @ J.T + mu2 * np.eye(2), e)
+        step = float(np.linalg.norm(dq))
+        q = q + (dq if step <= 0.5 else dq * (0.5 / step))
+    raise ValueError(
+        f"the start's inverse kinematics from robot.start_posture did not converge: "
+        f"|h(q) - r0| = {err:.3g} m after {iters} steps (tolerance {tol:g} m)"
+    )
+
+
 def estimated_camera(v: Mapping[str, Any]) -> Camera:
     """The camera the controller believes in (``estimates.*``)."""
     return _camera(v["estimates"])
 
 
 def estimated_surface(v: Mapping[str, Any]) -> Surface:
-    """The controller's fixed surface estimate (it gives d_hat)."""
+    """The controller's fixed surface estimate (it gives d_hat), from ``estimates`` alone:
+    ``estimates.surface_kind`` with ``gamma_s``, ``c`` (plane) or ``a``, ``b`` (sine)."""
     est = v["estimates"]
-    if v["surface"]["kind"] == "plane":
-        return PlaneSurface(gamma_s=est["gamma_s"], c=v["surface"]["c"])
-    if v["surface"]["kind"] == "sine":
+    if est["surface_kind"] == "plane":
+        return PlaneSurface(gamma_s=est["gamma_s"], c=est["c"])
+    if est["surface_kind"] == "sine":
         return SineSurface(a=est["a"], b=est["b"])
-    raise ValueError(f"unknown surface kind {v['surface']['kind']!r}")
+    raise ValueError(f"unknown surface kind {est['surface_kind']!r}")
+
+
+def joint_rest(v: Mapping[str, Any]) -> tuple[list[float], list[float]]:
+    """``(q_rest, q_span)`` rad, (n,) each, of psi's cost ``c(q) = 1/2 sum ((q - q_rest) /
+    q_span)^2`` (SPEC section 8): ``q_span = high - low`` of ``robot.joint_limits``;
+    ``q_rest`` is ``controller.q_rest``, ``"mid"`` the middle of the limits.
+
+    The limits are the arm's specification, known to the controller by design; the plant does
+    not enforce them (they are not part of the truth the controller must not read).
+    """
+    limits = v["robot"]["joint_limits"]
+    span = [hi - lo for lo, hi in limits]
+    rest = v["controller"]["q_rest"]
+    if rest == "mid":
+        rest = [0.5 * (lo + hi) for lo, hi in limits]
+    return [float(r) for r in rest], [float(s) for s in span]
 
 
 def image_path(v: Mapping[str, Any], cam: Camera) -> LinearImagePath | SurfaceImagePath:

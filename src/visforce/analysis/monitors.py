@@ -39,6 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.analysis.convergence import consecutive_trip, cumulative_trip, negative_stretches
+from visforce.core.jit import jit
+from visforce.core.planar import image_jac
 
 if TYPE_CHECKING:
     from visforce.runlog import RunLog
@@ -57,24 +59,40 @@ def _first(mask: Array) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
-def _sigma_min_2x2(J: Array) -> Array:
-    """Smallest singular value of each (2, 2) matrix in J : (N, 2, 2)."""
-    F = np.einsum("kij,kij->k", J, J)
-    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
-    disc = np.sqrt(np.maximum(F * F - 4.0 * det * det, 0.0))
+def _sigma_min(J: Array) -> Array:
+    """Smallest singular value of each (2, n) matrix in J : (N, 2, n), n >= 2."""
+    if J.shape[2] == 2:  # through det J: no cancellation in det(J J^T) = det(J)^2
+        F = np.einsum("kij,kij->k", J, J)
+        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        det2 = det * det
+    else:
+        G = np.einsum("kij,klj->kil", J, J)
+        F = G[:, 0, 0] + G[:, 1, 1]
+        det2 = G[:, 0, 0] * G[:, 1, 1] - G[:, 0, 1] * G[:, 1, 0]
+    disc = np.sqrt(np.maximum(F * F - 4.0 * det2, 0.0))
     return np.sqrt(np.maximum(0.5 * (F - disc), 0.0))
 
 
+@jit
+def _jacobians_along(Q, theta, out):
+    """``out[k] = J(Q[k]; theta[k])`` (:func:`visforce.core.planar.image_jac`) for every k."""
+    for k in range(Q.shape[0]):
+        image_jac(Q[k], theta[k], out[k])
+
+
 def _structural_jacobians(Q: Array, theta: Array) -> Array:
-    """J(q; theta) of the planar 2-link structural form for many samples : (N, 2, 2)."""
-    p1 = Q[:, 0]
-    p12 = Q[:, 0] + Q[:, 1]
-    s1, c1, s12, c12 = np.sin(p1), np.cos(p1), np.sin(p12), np.cos(p12)
-    J = np.empty((Q.shape[0], 2, 2))
-    J[:, 0, 0] = -theta[:, 0] * s1 - theta[:, 1] * s12
-    J[:, 0, 1] = -theta[:, 1] * s12
-    J[:, 1, 0] = theta[:, 2] * c1 + theta[:, 3] * c12
-    J[:, 1, 1] = theta[:, 3] * c12
+    """J(q; theta) of the planar n-link structural form (16) for many samples : (N, 2, n).
+
+    Parameters
+    ----------
+    Q : (N, n) rad, relative joint angles
+    theta : (N, 2n), the structural parameters (x factors, then y factors); the link lengths
+        twice give the task Jacobian J_m
+    """
+    Q = np.ascontiguousarray(Q, dtype=float)
+    theta = np.ascontiguousarray(theta, dtype=float)
+    J = np.empty((Q.shape[0], 2, Q.shape[1]))
+    _jacobians_along(Q, theta, J)
     return J
 
 
@@ -148,14 +166,12 @@ def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
         if th_ki.shape[1] == 0 or model is None:  # no estimated image Jacobian (baselines)
             s_img = np.full(N, np.inf)
         elif isinstance(model, StructuralImageJacobian):
-            s_img = _sigma_min_2x2(_structural_jacobians(Q, th_ki))
+            s_img = _sigma_min(_structural_jacobians(Q, th_ki))
         else:
             J = np.array([model.jacobian(q, th) for q, th in zip(Q, th_ki, strict=True)])
-            s_img = _sigma_min_2x2(J)
+            s_img = _sigma_min(J)
         tf = log["theta_f_hat"]
-        s_task = _sigma_min_2x2(
-            _structural_jacobians(Q, np.column_stack([tf[:, 0], tf[:, 1], tf[:, 0], tf[:, 1]]))
-        )
+        s_task = _sigma_min(_structural_jacobians(Q, np.hstack([tf, tf])))
         bad_img = s_img < m["singular_image_min"]
         bad_task = s_task < m["singular_task_min"]
         k = _first(bad_img | bad_task)
@@ -197,7 +213,9 @@ def unreachable_time(setup: Setup) -> tuple[float, str] | None:
     """The first control instant at which the desired path leaves the workspace, if any.
 
     The path is back-projected through the true camera; a point is infeasible when it is behind
-    the lens or outside the annulus ``|l1 - l2| <= |r| <= l1 + l2`` the arm can reach.
+    the lens or outside the annulus the planar n-link arm can reach,
+    ``max(0, l_max - sum of the other lengths) <= |r| <= sum l_j`` (``|l1 - l2| .. l1 + l2``
+    for two links).
     """
     N = int(round(setup.duration / setup.dt))
     t = np.arange(N) * setup.dt
@@ -206,16 +224,19 @@ def unreachable_time(setup: Setup) -> tuple[float, str] | None:
     with np.errstate(all="ignore"):
         r = cam.back_project(x_d.T)
         den = cam.lens_distance(r)
-    l1, l2 = setup.plant.arm.link_lengths
+    lengths = [float(v) for v in setup.plant.arm.link_lengths]
+    outer = math.fsum(lengths)  # correctly rounded: l1 + l2 to the bit for two links
+    j = int(np.argmax(lengths))
+    inner = max(0.0, lengths[j] - math.fsum(lengths[:j] + lengths[j + 1 :]))  # |l1 - l2|
     rho = np.hypot(r[0], r[1])
-    bad = ~np.isfinite(rho) | (den <= 0) | (rho > l1 + l2) | (rho < abs(l1 - l2))
+    bad = ~np.isfinite(rho) | (den <= 0) | (rho > outer) | (rho < inner)
     k = _first(bad)
     if k is None:
         return None
     return float(t[k]), (
         f"the desired path leaves the workspace at t = {t[k]:.3f} s "
         f"(x_d = ({x_d[k, 0]:.1f}, {x_d[k, 1]:.1f}) px -> |r| = {rho[k]:.4f} m, "
-        f"reach {abs(l1 - l2):.3f}..{l1 + l2:.3f} m)"
+        f"reach {inner:.3f}..{outer:.3f} m)"
     )
 
 

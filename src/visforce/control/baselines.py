@@ -1,10 +1,12 @@
 """Baseline controllers the paper argues against, to compare with its adaptive law.
 
 Each is stepped like :class:`~visforce.control.cheah2010.Cheah2010Controller` (measurement in,
-torque out) and exposes the same diagnostic attributes (``theta_*``, ``dF``, ``s``, ``R_angle``)
-so that the simulator logs it alike. What a baseline believes is handed in explicitly as a
-:class:`ModelBelief`; the model-based ones (``arimoto``, ``hybrid-known``) are given the truth by
-the harness (``visforce compare``), which records it in the run's resolved scenario.
+torque out) and implements the same :class:`~visforce.control.base.Controller` protocol, the
+logged attributes (``theta_*``, ``dF``, ``s``, ``R_angle``) included, so that the simulator logs
+it alike (:class:`_Base` documents their values for the baselines). What a baseline believes is
+handed in explicitly as a :class:`ModelBelief`; the model-based ones (``arimoto``,
+``hybrid-known``) are given the truth by the harness (``visforce compare``), which records it in
+the run's resolved scenario.
 
 Dynamics ``M qdd + C qd + B qd + g + J_m^T B_t J_m qd = tau + D^T lambda``, ``D = d^T J_m``; all
 terms ``M a + C(q, qd) v + ...`` are evaluated through the 2-link regressor ``Y_d(q, qd, v, a)
@@ -77,25 +79,52 @@ def _central(f, x: Array, direction: Array, h: float = 1e-6) -> Array:
 
 @dataclass
 class _Base:
+    """What every baseline shares: its belief, gains, period, and the logged attributes.
+
+    The :class:`~visforce.control.base.Controller` protocol's logged attributes, one
+    implementation for all baselines (:meth:`reset` sets them, :meth:`step` keeps them current):
+
+    - ``theta_d`` (10,): the believed dynamic parameters ``belief.theta_d``, constant (the
+      baselines do not adapt; the log shows the model they use);
+    - ``theta_f`` (2,): the believed link lengths ``belief.link_lengths``, constant (the
+      ``singular`` monitor reads J_m_hat from them);
+    - ``theta_md``, ``theta_ki`` (0,): empty - no baseline estimates the normal's moment term or
+      an image Jacobian (``naive-image`` holds its fixed J_hat as ``theta_ki_hat``);
+    - ``dF`` N s: the force-error integral ``sum dt (lambda - lambda_d)`` (every baseline has one);
+    - ``s`` (2,) rad/s: the sliding vector of the law where it has one (``arimoto``: eq. 11,
+      ``naive-image``: eq. 12; zeros before the first step), NaN where it has none
+      (``hybrid``: :attr:`HAS_SLIDING_VECTOR` is False);
+    - ``R_angle`` rad: 0 - the baselines push along the believed normal itself (``R = I``).
+    """
+
     belief: ModelBelief
     gains: BaselineGains
     dt: float
     kin: PlanarImageKinematics = field(init=False)
+
+    #: whether the law has a sliding vector ``s`` (else the logged ``s`` is NaN)
+    HAS_SLIDING_VECTOR = True
 
     def __post_init__(self) -> None:
         self.kin = PlanarImageKinematics(2)
         self.reset()
 
     def reset(self) -> None:
-        """Zero force integral, no history."""
+        """Zero force integral, no history; the logged attributes at their initial values."""
         self.dF = 0.0
-        self.s = np.zeros(2)
+        self.s = np.zeros(2) if self.HAS_SLIDING_VECTOR else np.full(2, np.nan)
         self.R_angle = 0.0
         self.theta_d = np.array(self.belief.theta_d, float)
         self.theta_f = np.array(self.belief.link_lengths, float)
         self.theta_md = np.zeros(0)
         self.theta_ki = np.zeros(0)
         self._prev_qr_dot: Array | None = None
+
+    def _advance(self, meas: Measurement, ref: Reference, s: Array | None = None) -> None:
+        """End of a step: the force integral, and the sliding vector where the law has one."""
+        if s is not None:
+            self.s = s
+        self.dF += self.dt * (meas.lam - ref.lam_d)
 
     # the believed constraint in joint space
     def _normal(self, q: Array) -> tuple[Array, Array, Array]:
@@ -153,7 +182,6 @@ class ArimotoController(_Base):
         g = self.gains
         q, qd = meas.q, meas.qd
         q_d, qd_d, qdd_d = self._desired_joint_path(ref)
-        self.q_d = q_d
         v = qd_d - g.alpha * (q - q_d)
         Q = self._projection(q)
         qr_dot = Q @ v
@@ -162,11 +190,9 @@ class ArimotoController(_Base):
         s = qd - qr_dot
         _, Jm, d = self._normal(q)
         D = d @ Jm
-        dlam = meas.lam - ref.lam_d
         Y = two_link_Y_d(q, qd, qr_dot, qr_ddot, self.belief.gravity)
         tau = Y @ self.theta_d - g.K_s * s - D * (ref.lam_d - g.force_integral * self.dF)
-        self.s = s
-        self.dF += self.dt * dlam
+        self._advance(meas, ref, s)
         return tau
 
 
@@ -202,8 +228,7 @@ class NaiveImageController(_Base):
         D = d @ Jm
         Y = two_link_Y_d(q, qd, qr_dot, qr_ddot, self.belief.gravity)
         tau = Y @ self.theta_d - g.K_s * s - D * (ref.lam_d - g.force_integral * self.dF)
-        self.s = s
-        self.dF += self.dt * (meas.lam - ref.lam_d)
+        self._advance(meas, ref, s)
         return tau
 
 
@@ -219,8 +244,11 @@ class HybridKnownController(_Base):
         tau = M qdd_cmd + n(q, qd) - D^T lambda_cmd     (= Y_d(q, qd, qd, qdd_cmd) theta_d - ...)
 
     With exact models the rigid contact then gives ``qdd = qdd_cmd`` and ``lambda = lambda_cmd``.
-    Gains: ``kp``, ``kv``, ``force_integral``.
+    Gains: ``kp``, ``kv``, ``force_integral``. The law has no sliding vector: the logged ``s``
+    is NaN.
     """
+
+    HAS_SLIDING_VECTOR = False
 
     def step(self, meas: Measurement, ref: Reference) -> Array:
         g = self.gains
@@ -244,6 +272,5 @@ class HybridKnownController(_Base):
         D = d @ Jm
         Y = two_link_Y_d(q, qd, qd, qdd_cmd, self.belief.gravity)
         tau = Y @ self.theta_d - D * lam_cmd
-        self.s = np.linalg.solve(Jm, rd - rd_d)  # joint-space velocity error stands in for s
-        self.dF += self.dt * (meas.lam - ref.lam_d)
+        self._advance(meas, ref)  # no sliding vector: s stays NaN
         return tau

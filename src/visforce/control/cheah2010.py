@@ -1,26 +1,12 @@
 """The adaptive vision and force tracking controller of Cheah et al. (2010), eqs. (19)-(38).
 
-One control period, as corrected in SPEC section 4 (all measured quantities; the controller never
-reads the plant's truth):
-
-1. ``Jh = J(q; theta_ki_hat)``, ``Jmh = J_m(q; theta_f_hat)``, ``JI = Jh Jmh^{-1}``.
-2. ``dx = x - x_d``, ``dxh_dot = Jh qd - xd_d``, ``dx_dot = xdot - xd_d``, ``dlam = lam - lam_d``.
-3. ``e = dxh_dot + alpha dx``; ``s_m = Jmh (qd - Jh^{-1} (xd_d - alpha dx))``.
-4. ``s_bar = beta dF JI^T K e + (dlam + gamma dF) s_m``                                  (37)
-5. ``R d_hat = +-(-s_bar_y, s_bar_x) / |s_bar|``, the sign with ``(R d_hat).d_hat >= 0``,
-   so that ``s_bar^T R d_hat = 0`` (36); ``R = I`` when ``s_bar = 0``.
-6. ``xr_dot = xd_d - alpha dx + beta JI R d_hat dF`` (19), ``qr_dot = Jh^{-1} xr_dot`` (23),
-   ``s = qd - qr_dot`` (25).
-7. ``qr_ddot`` (24), the time derivative of qr_dot along the motion.
-8. ``tau = -Jh^T K e + Y_d theta_d_hat - Y_md theta_md_hat lam - Jmh^T d_hat lam
-   + Jmh^T R d_hat (dlam + gamma dF)``                                                     (31)
-9. Updates (32)-(35), then ``dF += dt dlam``, all explicit Euler after tau::
-
-       theta_d_hat'  = -L_d Y_d^T s            theta_f_hat' = L_f Y_f^T s lam
-       theta_md_hat' = L_md Y_md^T s lam       theta_ki_hat' = 2 L_ki Y_ki^T K (dx_dot + alpha dx)
-
-``d_hat`` is a unit vector evaluated at ``r_hat = h(q; l_hat)`` with the controller's fixed
-initial link-length estimates and its own (fixed) surface estimate.
+The law itself - one control period, as corrected in SPEC sections 4 and 8 - lives in one place,
+:func:`visforce.core.law.law_step` (read its module docstring for the equations). This module
+holds what a user configures - :class:`Gains`, :class:`ControllerOptions` (including the
+redundancy term psi of (23)), :class:`InitialEstimates` - and :class:`Cheah2010Controller`, the
+object the simulator steps: a thin wrapper that packs them once into the law's immutable model
+(:func:`law_model`) and its state (:class:`~visforce.core.law.LawData`), and calls the compiled
+law at each :meth:`Cheah2010Controller.step`. The controller never reads the plant's truth.
 """
 
 from __future__ import annotations
@@ -33,12 +19,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from visforce.control.base import Measurement, Reference
-from visforce.estimators.dynamics import two_link_Y_d
+from visforce.core import law as _law
 from visforce.estimators.kinematics import (
+    CameraImageJacobian,
     PlanarImageKinematics,
     StructuralImageJacobian,
     StructuralNormalError,
 )
+from visforce.estimators.rbf import RBFImageJacobian, RBFNormalError
 from visforce.surface import Surface
 
 Array = NDArray[np.float64]
@@ -103,6 +91,15 @@ class ControllerOptions:
         0 (off, the paper's law). Otherwise R = I whenever R d_hat would be more than this angle
         from d_hat: a guard against the flip of R near ``s_bar || d_hat`` (SPEC section 7). Where
         it acts, (36) does not hold and the paper's proof does not apply.
+    k_psi : float, 1/s
+        Gain of the redundancy term of (23), ``psi = -k_psi grad c(q)`` with
+        ``c = 1/2 sum_i ((q_i - q_rest_i) / q_span_i)^2`` (SPEC 8): it moves the joints towards
+        ``q_rest`` in the null space of J_hat. 0 (default) leaves it out; it has no effect when
+        n = 2 (no null space).
+    q_rest : (n,) rad or None
+        The posture psi pulls towards (None: zeros).
+    q_span : (n,) rad or None
+        The scale of each joint in c(q), normally ``q_max - q_min`` (None: ones).
     """
 
     rotation: str = "paper"
@@ -116,6 +113,9 @@ class ControllerOptions:
     sigma: float = 0.1
     deadzone_px: float = 1.0
     radii: tuple[float, float, float, float] = (100.0, 0.2, 0.5, 300.0)
+    k_psi: float = 0.0
+    q_rest: tuple[float, ...] | None = None
+    q_span: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.rotation not in ROTATIONS:
@@ -126,6 +126,8 @@ class ControllerOptions:
             raise ValueError(f"safeguard must be one of {SAFEGUARDS}, got {self.safeguard!r}")
         if self.jacobian_inverse not in ("exact", "dls"):
             raise ValueError("jacobian_inverse must be 'exact' or 'dls'")
+        if not (math.isfinite(self.k_psi) and self.k_psi >= 0.0):
+            raise ValueError(f"k_psi must be a finite number >= 0, got {self.k_psi!r}")
 
 
 @dataclass(frozen=True)
@@ -137,7 +139,7 @@ class InitialEstimates:
     theta_ki : (2n,) px, image-kinematic parameters
     theta_f : (n,) m, link lengths in J_m_hat
     theta_md : (2n,) m, lumped normal-error parameters
-    theta_d : (10,) dynamic parameters
+    theta_d : (p,) dynamic parameters, p = ``visforce.core.planar.n_theta_d(n)`` (10 for n = 2)
     link_lengths : (n,) m, the fixed link lengths for ``r_hat = h(q; l_hat)``
     surface : Surface, the estimated surface giving ``d_hat(r_hat)``
     image_model : the image-Jacobian model, linear in theta_ki (structural, or an RBF network)
@@ -156,7 +158,7 @@ class InitialEstimates:
 
 @dataclass
 class Cheah2010Controller:
-    """The paper's adaptive vision/force law for a 2-link planar arm (m = n = 2).
+    """The paper's adaptive vision/force law for an n-link planar arm (task and image m = 2).
 
     Parameters
     ----------
@@ -166,9 +168,10 @@ class Cheah2010Controller:
         Control period (the explicit Euler step of the update laws).
     options : ControllerOptions
 
-    After each :meth:`step` the attributes ``s`` (rad/s), ``R_angle`` (rad, signed angle from
-    d_hat to R d_hat), ``Rd`` and ``d_hat`` describe the sample just computed; ``theta_*`` and
-    ``dF`` hold the state for the next one.
+    After each :meth:`step` the attributes ``s`` (n,) rad/s, ``qr_dot`` (n,) rad/s,
+    ``R_angle`` (rad, signed angle from d_hat to R d_hat), ``Rd`` and ``d_hat`` (2,) describe
+    the sample just computed; ``theta_*`` and ``dF`` hold the state for the next one (reading
+    one gives a copy; assigning one sets the law's state).
     """
 
     gains: Gains
@@ -178,54 +181,70 @@ class Cheah2010Controller:
 
     def __post_init__(self) -> None:
         n = len(self.estimates.theta_f)
-        if n != 2:
-            raise ValueError("Cheah2010Controller implements the 2-link planar case (n = m = 2)")
+        if n < 2:
+            raise ValueError(f"the planar law needs n >= 2 joints, got n = {n}")
+        self.n = n
         self.kin = PlanarImageKinematics(n)
-        guard = self.options.rotation_safeguard_deg
-        self._guard_cos = math.cos(math.radians(guard)) if guard > 0.0 else None
         self.image_model = self.estimates.image_model or StructuralImageJacobian(n)
         self.normal_model = self.estimates.normal_model or StructuralNormalError(n)
         if len(self.estimates.theta_ki) != self.image_model.n_params:
             raise ValueError("theta_ki does not match the image model's parameter count")
         if len(self.estimates.theta_md) != self.normal_model.n_params:
             raise ValueError("theta_md does not match the normal-error model's parameter count")
-        self.reset()
+        self.model = law_model(self)
+        self.data = _law.new_data(self.model)
+        self._tau = np.zeros(n)
 
     def reset(self) -> None:
         """Back to the initial estimates, ``dF = 0`` and no history."""
-        est = self.estimates
-        self.theta_ki = np.array(est.theta_ki, dtype=float)
-        self.theta_f = np.array(est.theta_f, dtype=float)
-        self.theta_md = np.array(est.theta_md, dtype=float)
-        self.theta_d = np.array(est.theta_d, dtype=float)
-        self.dF = 0.0
-        self.s = np.zeros(2)
-        self.qr_dot = np.zeros(2)
-        self.R_angle = 0.0
-        self.Rd = np.zeros(2)
-        self.d_hat = np.zeros(2)
-        self._prev_Rd: Array | None = None
-        self._prev_qr_dot: Array | None = None
+        _law.law_reset(self.model, self.data)
+
+    # ------------------------------------------------------------------ state and diagnostics
+    def _get(name):  # noqa: N805 - a property factory, not a method
+        def get(self) -> Array:
+            return getattr(self.data, name).copy()
+
+        def put(self, value: ArrayLike) -> None:
+            getattr(self.data, name)[:] = value
+
+        return property(get, put)
+
+    theta_ki = _get("th_ki")
+    theta_f = _get("th_f")
+    theta_md = _get("th_md")
+    theta_d = _get("th_d")
+    s = _get("s")
+    qr_dot = _get("qr_dot")
+    Rd = _get("Rd")
+    d_hat = _get("d_hat")
+    del _get
+
+    @property
+    def dF(self) -> float:
+        """The force-error integral Delta F : N s."""
+        return float(self.data.cs[0])
+
+    @dF.setter
+    def dF(self, value: float) -> None:
+        self.data.cs[0] = value
+
+    @property
+    def R_angle(self) -> float:
+        """Signed angle from d_hat to R d_hat of the last sample : rad."""
+        return float(self.data.R_angle[0])
 
     # ------------------------------------------------------------------
     def rotated_normal(self, s_bar: Array, d_hat: Array) -> Array:
         """R d_hat : (2,), the unit normal rotated to be orthogonal to s_bar (36)."""
-        if self.options.rotation == "identity":
-            return d_hat
-        ns = math.hypot(s_bar[0], s_bar[1])
-        if ns == 0.0 or not math.isfinite(ns):
-            return d_hat
-        Rd = np.array([-s_bar[1], s_bar[0]]) / ns
-        cos_angle = Rd @ d_hat
-        if cos_angle < 0.0:
-            Rd = -Rd
-            cos_angle = -cos_angle
-        if self._guard_cos is not None and cos_angle < self._guard_cos:
-            return d_hat
-        return Rd
+        m = self.model
+        r = _law.rotate_normal(
+            float(s_bar[0]), float(s_bar[1]), float(d_hat[0]), float(d_hat[1]),
+            m.rot_identity, m.guard_cos,
+        )  # fmt: skip
+        return np.array(r)
 
     def step(self, meas: Measurement, ref: Reference) -> Array:
-        """Torque tau : (2,) N m for this sample (31); then the update laws (32)-(35).
+        """Torque tau : (n,) N m for this sample (31); then the update laws (32)-(35).
 
         Parameters
         ----------
@@ -233,119 +252,80 @@ class Cheah2010Controller:
             q (rad), qd (rad/s), x (px), xdot (px/s, measured), lam (N, measured).
         ref : Reference
             x_d (px), xd_d (px/s), xdd_d (px/s^2), lam_d (N).
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            When ``J_hat J_hat^T + mu^2 I`` or ``J_m_hat J_hat^+`` is exactly singular.
         """
-        g = self.gains
-        kin = self.kin
-        dt = self.dt
-        q, qd, lam = meas.q, meas.qd, meas.lam
-        alpha, beta, gamma, K = g.alpha, g.beta, g.gamma, g.K
-        # 1. estimated Jacobians
-        im = self.image_model
-        Jh = im.jacobian(q, self.theta_ki)
-        Jmh = kin.task_jacobian(q, self.theta_f)
-        if self.options.jacobian_inverse == "dls":
-            mu = self.options.dls_damping
-            Jh_inv = np.linalg.solve(Jh.T @ Jh + mu * mu * np.eye(Jh.shape[1]), Jh.T)
-        else:
-            Jh_inv = np.linalg.inv(Jh)
-        Jmh_inv = np.linalg.inv(Jmh)
-        JI = Jh @ Jmh_inv
-        # d_hat at r_hat = h(q; l_hat)
-        r_hat = kin.forward_kinematics(q, self.estimates.link_lengths)
-        d_hat = self.estimates.surface.normal(r_hat)
-        # 2. errors
-        dx = meas.x - ref.x_d
-        dx_dot = meas.xdot - ref.xd_d
-        dlam = lam - ref.lam_d
-        dF = self.dF
-        v = ref.xd_d - alpha * dx
-        e = Jh @ qd - ref.xd_d + alpha * dx
-        # 3.-5. rotation
-        Jv = Jh_inv @ v
-        s_m = Jmh @ (qd - Jv)
-        force_term = dlam + gamma * dF
-        s_bar = beta * dF * (JI.T @ (K @ e)) + force_term * s_m
-        Rd = self.rotated_normal(s_bar, d_hat)
-        # 6. reference velocity and sliding vector: qr_dot = Jh^{-1} v + beta Jmh^{-1} Rd dF
-        w = Jmh_inv @ Rd
-        qr_dot = Jv + beta * dF * w
-        s = qd - qr_dot
-        # update-law rates (needed by the directional qr_ddot)
-        Y_f = kin.Y_f(q, d_hat)
-        Y_md = self.normal_model.Y(q)
-        Y_ki = im.Y(q, qd)
-        o = self.options
-        adapt = o.adapt and not (
-            o.safeguard == "deadzone" and math.hypot(dx[0], dx[1]) < o.deadzone_px
-        )
-        est0 = self.estimates
-        if adapt:
-            th_f_dot = g.L_f @ (Y_f.T @ s) * lam
-            th_md_dot = g.L_md @ (Y_md.T @ s) * lam
-            th_ki_dot = 2.0 * (g.L_ki @ (Y_ki.T @ (K @ (dx_dot + alpha * dx))))
-            if o.safeguard == "sigma":
-                th_f_dot = th_f_dot - o.sigma * (self.theta_f - est0.theta_f)
-                th_md_dot = th_md_dot - o.sigma * (self.theta_md - est0.theta_md)
-                th_ki_dot = th_ki_dot - o.sigma * (self.theta_ki - est0.theta_ki)
-        # 7. qr_ddot
-        method = self.options.qr_ddot
-        if method == "directional":
-            Rd_dot = np.zeros(2) if self._prev_Rd is None else (Rd - self._prev_Rd) / dt
-            Jh_dot = im.jacobian_dot(q, qd, self.theta_ki)
-            Jmh_dot = kin.task_jacobian_dot(q, qd, self.theta_f)
-            if adapt:
-                Jh_dot = Jh_dot + im.jacobian(q, th_ki_dot)
-                Jmh_dot = Jmh_dot + kin.task_jacobian(q, th_f_dot)
-            v_dot = ref.xdd_d - alpha * dx_dot
-            qr_ddot = Jh_inv @ (v_dot - Jh_dot @ Jv) + beta * (
-                Jmh_inv @ (Rd_dot * dF + Rd * dlam - Jmh_dot @ (w * dF))
-            )
-        elif method == "difference":
-            qr_ddot = (
-                np.zeros(2) if self._prev_qr_dot is None else (qr_dot - self._prev_qr_dot) / dt
-            )
-        else:
-            qr_ddot = np.zeros(2)
-        # 8. torque (31)
-        Y_d = two_link_Y_d(q, qd, qr_dot, qr_ddot, self.options.gravity)
-        tau = (
-            -Jh.T @ (K @ e)
-            + Y_d @ self.theta_d
-            - (Y_md @ self.theta_md) * lam
-            - (Jmh.T @ d_hat) * lam
-            + (Jmh.T @ Rd) * force_term
-        )
-        # diagnostics of this sample
-        self.s = s
-        self.qr_dot = qr_dot
-        self.Rd = Rd
-        self.d_hat = d_hat
-        self.R_angle = math.atan2(d_hat[0] * Rd[1] - d_hat[1] * Rd[0], d_hat @ Rd)
-        self._prev_Rd = Rd
-        self._prev_qr_dot = qr_dot
-        # 9. updates, explicit Euler after tau
-        if adapt:
-            th_d_dot = -(g.L_d @ (Y_d.T @ s))
-            if o.safeguard == "sigma":
-                th_d_dot = th_d_dot - o.sigma * (self.theta_d - est0.theta_d)
-            self.theta_d = self.theta_d + dt * th_d_dot
-            self.theta_f = self.theta_f + dt * th_f_dot
-            self.theta_md = self.theta_md + dt * th_md_dot
-            self.theta_ki = self.theta_ki + dt * th_ki_dot
-            if o.safeguard == "projection":
-                self.theta_d = _project_ball(self.theta_d, est0.theta_d, o.radii[0])
-                self.theta_f = _project_ball(self.theta_f, est0.theta_f, o.radii[1])
-                self.theta_md = _project_ball(self.theta_md, est0.theta_md, o.radii[2])
-                self.theta_ki = _project_ball(self.theta_ki, est0.theta_ki, o.radii[3])
-        self.dF = dF + dt * dlam
-        return tau
+        tau = self._tau
+        code = _law.law_step(
+            self.model, self.data, _vec(meas.q), _vec(meas.qd), _vec(meas.x), _vec(meas.xdot),
+            float(meas.lam), _vec(ref.x_d), _vec(ref.xd_d), _vec(ref.xdd_d), float(ref.lam_d),
+            tau,
+        )  # fmt: skip
+        if code == _law.SINGULAR:
+            raise np.linalg.LinAlgError("J_hat or J_m_hat J_hat^+ is singular")
+        return tau.copy()
 
 
-def _project_ball(theta: Array, centre: Array, radius: float) -> Array:
-    """The point of the ball ``|theta - centre| <= radius`` closest to theta."""
-    d = theta - centre
-    n = float(np.linalg.norm(d))
-    return theta if n <= radius else centre + d * (radius / n)
+def _vec(a: ArrayLike) -> Array:
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def law_model(c: Cheah2010Controller) -> _law.LawModel:
+    """Pack a controller's gains, options and initial estimates into the law's model."""
+    g, o, e = c.gains, c.options, c.estimates
+    n = c.n
+    im, nm = c.image_model, c.normal_model
+    img_centres, img_width = np.zeros((0, n)), 1.0
+    cam, cam_l = np.zeros(10), np.zeros(n)
+    if isinstance(im, StructuralImageJacobian):
+        image_kind = _law.IMAGE_STRUCTURAL
+    elif isinstance(im, RBFImageJacobian):
+        image_kind = _law.IMAGE_RBF
+        img_centres, img_width = im.net.centres, im.net.width
+    elif isinstance(im, CameraImageJacobian):
+        image_kind = _law.IMAGE_CAMERA
+        cam, cam_l = im.camera.params, im.lengths
+    else:
+        raise ValueError(f"unknown image model {type(im).__name__}")
+    nrm_centres, nrm_width = np.zeros((0, n)), 1.0
+    if isinstance(nm, StructuralNormalError):
+        normal_kind = _law.NORMAL_STRUCTURAL
+    elif isinstance(nm, RBFNormalError):
+        normal_kind = _law.NORMAL_RBF
+        nrm_centres, nrm_width = nm.net.centres, nm.net.width
+    else:
+        raise ValueError(f"unknown normal-error model {type(nm).__name__}")
+    guard = o.rotation_safeguard_deg
+    surf = e.surface
+
+    def arr(a, shape=None):
+        a = np.ascontiguousarray(a, dtype=float)
+        return a.reshape(shape) if shape is not None else a
+
+    q_rest = np.zeros(n) if o.q_rest is None else arr(o.q_rest)
+    q_span = np.ones(n) if o.q_span is None else arr(o.q_span)
+    if q_rest.shape != (n,) or q_span.shape != (n,):
+        raise ValueError(f"q_rest and q_span need n = {n} entries")
+    return _law.LawModel(
+        n=n, dt=float(c.dt), alpha=float(g.alpha), beta=float(g.beta), gamma=float(g.gamma),
+        K=arr(g.K), L_ki=arr(g.L_ki), L_d=arr(g.L_d), L_f=arr(g.L_f), L_md=arr(g.L_md),
+        rot_identity=1 if o.rotation == "identity" else 0,
+        qrdd={"directional": 0, "difference": 1, "none": 2}[o.qr_ddot],
+        adapt=1 if o.adapt else 0, gravity=float(o.gravity),
+        guard_cos=math.cos(math.radians(guard)) if guard > 0.0 else -2.0,
+        mu=float(o.dls_damping) if o.jacobian_inverse == "dls" else 0.0,
+        safeguard={"none": 0, "projection": 1, "sigma": 2, "deadzone": 3}[o.safeguard],
+        sigma=float(o.sigma), deadzone_px=float(o.deadzone_px), radii=arr(o.radii),
+        th0_ki=arr(e.theta_ki), th0_f=arr(e.theta_f), th0_md=arr(e.theta_md),
+        th0_d=arr(e.theta_d), lhat=arr(e.link_lengths), skind=int(surf.kind),
+        spar=arr(surf.params), image_kind=image_kind, img_centres=arr(img_centres),
+        img_width=float(img_width), cam=arr(cam), cam_l=arr(cam_l), normal_kind=normal_kind,
+        nrm_centres=arr(nrm_centres), nrm_width=float(nrm_width), k_psi=float(o.k_psi),
+        q_rest=q_rest, q_span=q_span,
+    )  # fmt: skip
 
 
 def as_gain_matrix(value: ArrayLike, size: int) -> Array:

@@ -19,16 +19,20 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.core import planar as _k
+
 Array = NDArray[np.float64]
 
 
-def _suffix_sum(a: Array) -> Array:
-    """b[k] = sum_{j >= k} a[j] along the last axis."""
-    return np.cumsum(a[..., ::-1], axis=-1)[..., ::-1]
+def _a(x: ArrayLike) -> Array:
+    return np.ascontiguousarray(x, dtype=float)
 
 
 class PlanarImageKinematics:
     """Structural kinematic regressors for an n-link planar arm seen by an untilted camera.
+
+    Thin NumPy-returning wrappers over the compiled kernels of :mod:`visforce.core.planar`
+    (the one home of this mathematics), for code that wants arrays back.
 
     Parameters
     ----------
@@ -38,69 +42,56 @@ class PlanarImageKinematics:
 
     def __init__(self, n: int) -> None:
         self.n = int(n)
-        idx = np.arange(self.n)
-        self._upper = (idx[:, None] <= idx[None, :]).astype(float)  # [k, j] = k <= j
 
     # ------------------------------------------------------------ task-space (robot) kinematics
     def forward_kinematics(self, q: ArrayLike, lengths: ArrayLike) -> Array:
         """r = h(q; l) : (2,) m for link lengths l : (n,) m."""
-        phi = np.cumsum(q)
-        return np.array([lengths @ np.cos(phi), lengths @ np.sin(phi)])
+        r = np.empty(2)
+        _k.fk(_a(lengths), _a(q), r)
+        return r
 
     def task_jacobian(self, q: ArrayLike, lengths: ArrayLike) -> Array:
         """J_m(q; l) : (2, n) m/rad."""
-        phi = np.cumsum(q)
-        return np.vstack([_suffix_sum(-lengths * np.sin(phi)), _suffix_sum(lengths * np.cos(phi))])
+        J = np.empty((2, self.n))
+        _k.jac(_a(lengths), _a(q), J)
+        return J
 
     def task_jacobian_dot(self, q: ArrayLike, qd: ArrayLike, lengths: ArrayLike) -> Array:
         """dJ_m/dt along qd with fixed l : (2, n) m/(rad s)."""
-        phi = np.cumsum(q)
-        w = np.cumsum(qd)
-        return np.vstack(
-            [_suffix_sum(-lengths * np.cos(phi) * w), _suffix_sum(-lengths * np.sin(phi) * w)]
-        )
+        J = np.empty((2, self.n))
+        _k.jac_dot(_a(lengths), _a(q), _a(qd), J)
+        return J
 
     def Y_f(self, q: ArrayLike, d_hat: ArrayLike) -> Array:
         """Y_f(q) : (n, n) with ``Y_f theta_f = J_m^T(q; theta_f) d_hat`` (17)."""
-        phi = np.cumsum(q)
-        proj = -np.sin(phi) * d_hat[0] + np.cos(phi) * d_hat[1]
-        return self._upper * proj[None, :]
+        Y = np.empty((self.n, self.n))
+        _k.Y_f(_a(q), _a(d_hat), Y)
+        return Y
 
     def Y_md(self, q: ArrayLike) -> Array:
         """Y_md(q) : (n, 2n) with ``Y_md theta_md = J_m^T(q) (d - d_hat)`` (18)."""
-        phi = np.cumsum(q)
-        return np.hstack([self._upper * -np.sin(phi)[None, :], self._upper * np.cos(phi)[None, :]])
+        Y = np.empty((self.n, 2 * self.n))
+        _k.Y_md(_a(q), Y)
+        return Y
 
     # ------------------------------------------------------------ image kinematics
     def Y_ki(self, q: ArrayLike, qd: ArrayLike) -> Array:
         """Y_ki(q, qd) : (2, 2n) with ``Y_ki theta_ki = J(q) qd`` (15)."""
-        phi = np.cumsum(q)
-        w = np.cumsum(qd)
-        n = self.n
-        Y = np.zeros((2, 2 * n))
-        Y[0, :n] = -np.sin(phi) * w
-        Y[1, n:] = np.cos(phi) * w
+        Y = np.empty((2, 2 * self.n))
+        _k.Y_ki(_a(q), _a(qd), Y)
         return Y
 
     def image_jacobian(self, q: ArrayLike, theta_ki: ArrayLike) -> Array:
         """J_hat(q; theta_ki) : (2, n) px/rad, linear in theta_ki (16)."""
-        phi = np.cumsum(q)
-        n = self.n
-        return np.vstack(
-            [_suffix_sum(-theta_ki[:n] * np.sin(phi)), _suffix_sum(theta_ki[n:] * np.cos(phi))]
-        )
+        J = np.empty((2, self.n))
+        _k.image_jac(_a(q), _a(theta_ki), J)
+        return J
 
     def image_jacobian_dot(self, q: ArrayLike, qd: ArrayLike, theta_ki: ArrayLike) -> Array:
         """dJ_hat/dt along qd with fixed theta_ki : (2, n) px/(rad s)."""
-        phi = np.cumsum(q)
-        w = np.cumsum(qd)
-        n = self.n
-        return np.vstack(
-            [
-                _suffix_sum(-theta_ki[:n] * np.cos(phi) * w),
-                _suffix_sum(-theta_ki[n:] * np.sin(phi) * w),
-            ]
-        )
+        J = np.empty((2, self.n))
+        _k.image_jac_dot(_a(q), _a(qd), _a(theta_ki), J)
+        return J
 
     @staticmethod
     def theta_ki_from(scale: ArrayLike, lengths: ArrayLike) -> Array:

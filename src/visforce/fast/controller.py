@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from visforce.fast.kernels import controller_step
-from visforce.fast.params import controller_params, controller_unsupported
+from visforce.core import law as _law
+from visforce.fast.params import controller_unsupported
 
 Array = NDArray[np.float64]
 
@@ -14,11 +14,10 @@ Array = NDArray[np.float64]
 class FastController:
     """The paper's law as one compiled call, for a user's own 1 kHz loop.
 
-    Built from a :class:`~visforce.control.cheah2010.Cheah2010Controller` (structural
-    regressors, 2 links, the exact J_hat inverse: anything else, ``jacobian_inverse = "dls"``
-    included, raises ValueError rather than run a different law); holds its estimates and
-    integrator state in preallocated arrays, so :meth:`step` allocates nothing but the returned
-    torque.
+    Built from a :class:`~visforce.control.cheah2010.Cheah2010Controller` (any n, image and
+    normal-error model and option: it runs the same :func:`visforce.core.law.law_step`), with
+    its own state (the controller it was built from is not advanced). :meth:`step` allocates
+    nothing but the returned torque; :meth:`step_into` allocates nothing.
 
     Examples
     --------
@@ -30,28 +29,42 @@ class FastController:
         why = controller_unsupported(controller)
         if why:
             raise ValueError(f"FastController cannot reproduce this controller: {why}")
-        self._p = controller_params(controller)
-        est = controller.estimates
-        self.theta_ki = np.array(est.theta_ki, dtype=float)
-        self.theta_f = np.array(est.theta_f, dtype=float)
-        self.theta_md = np.array(est.theta_md, dtype=float)
-        self.theta_d = np.array(est.theta_d, dtype=float)
-        self.cs = np.zeros(6)
-        self.diag = np.zeros(3)
-        self._work = np.zeros(40)
+        self.model = controller.model
+        self.data = _law.new_data(self.model)
+        self.n = self.model.n
+
+    # the state, as the controller's attributes
+    theta_ki = property(lambda self: self.data.th_ki, doc="(p_ki,) image-kinematic estimates")
+    theta_f = property(lambda self: self.data.th_f, doc="(n,) m, link-length estimates")
+    theta_md = property(lambda self: self.data.th_md, doc="(p_md,) normal-error estimates")
+    theta_d = property(lambda self: self.data.th_d, doc="(p,) dynamic estimates")
 
     @property
     def dF(self) -> float:
         """The force-error integral Delta F : N s."""
-        return float(self.cs[0])
+        return float(self.data.cs[0])
+
+    def reset(self) -> None:
+        """Back to the initial estimates, ``dF = 0`` and no history."""
+        _law.law_reset(self.model, self.data)
+
+    def step_into(self, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau) -> int:
+        """One sample into ``tau`` (n,) N m (float64 contiguous arrays in); returns
+        :data:`visforce.core.law.OK` or :data:`~visforce.core.law.SINGULAR`."""
+        return _law.law_step(
+            self.model, self.data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau
+        )
 
     def step(self, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d) -> Array:
-        """tau : (2,) N m for one sample (arguments as in Measurement and Reference)."""
-        tau = np.empty(2)
-        gp, K, L_ki, L_d, L_f, L_md, lhat, sh, sg, th0 = self._p
-        controller_step(
-            q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, gp, K, L_ki, L_d, L_f, L_md, lhat, sh,
-            sg, th0, self.theta_ki, self.theta_f, self.theta_md, self.theta_d, self.cs, tau,
-            self.diag, self._work,
-        )  # fmt: skip
+        """tau : (n,) N m for one sample (arguments as in Measurement and Reference).
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            When J_hat or J_m_hat J_hat^+ is singular.
+        """
+        tau = np.empty(self.n)
+        if _law.law_step(self.model, self.data, q, qd, x, xdot, float(lam), x_d, xd_d, xdd_d,
+                         float(lam_d), tau) != _law.OK:  # fmt: skip
+            raise np.linalg.LinAlgError("J_hat or J_m_hat J_hat^+ is singular")
         return tau

@@ -14,7 +14,7 @@ never through :mod:`matplotlib.pyplot`, so no global state is touched and the fu
 safe to call from worker threads. PNGs carry no "Software" metadata, so the same log and
 scenario give the same bytes (``visforce plot`` redraws ``visforce run``'s figures exactly).
 
-Modules: ``timeseries`` (Figs. 4-6, rotation, Lyapunov), ``estimates``, ``image_plane``,
+Modules: ``timeseries`` (Figs. 4-6, rotation, Lyapunov), ``estimates``, ``image_plane``, ``joints``,
 ``compare``, ``sweep``; ``_common`` holds the shared helpers.
 """
 
@@ -38,6 +38,7 @@ from visforce.analysis.plots._common import (
 from visforce.analysis.plots.compare import fig_compare, save_compare_figure
 from visforce.analysis.plots.estimates import fig_estimates
 from visforce.analysis.plots.image_plane import fig_image_plane
+from visforce.analysis.plots.joints import fig_joints, joints_figure
 from visforce.analysis.plots.sweep import save_sweep_figures
 from visforce.analysis.plots.timeseries import (
     HAZARD_BOUND_DEG,
@@ -52,6 +53,7 @@ from visforce.analysis.plots.timeseries import (
 __all__ = [
     "FIGSIZE",
     "FIGURE_NAMES",
+    "figure_names",
     "HAZARD_BOUND_DEG",
     "NOISE_CAVEAT",
     "PNG_METADATA",
@@ -62,6 +64,7 @@ __all__ = [
     "fig_force_error",
     "fig_image_errors",
     "fig_image_plane",
+    "fig_joints",
     "fig_lyapunov",
     "fig_rotation",
     "render_figures",
@@ -70,7 +73,8 @@ __all__ = [
     "save_sweep_figures",
 ]
 
-#: The files :func:`save_figures` writes, in order (``lyapunov.png`` only where V is finite).
+#: The files :func:`save_figures` writes, in order (``lyapunov.png`` only where V is finite,
+#: ``joints.png`` only for arms of more than two joints).
 FIGURE_NAMES: tuple[str, ...] = (
     "fig4_image_errors.png",
     "fig5_force_error.png",
@@ -79,7 +83,14 @@ FIGURE_NAMES: tuple[str, ...] = (
     "estimates.png",
     "rotation.png",
     "lyapunov.png",
+    "joints.png",
 )
+
+
+def figure_names(n_joints: int) -> tuple[str, ...]:
+    """The files :func:`save_figures` writes for an arm of ``n_joints`` (``lyapunov.png`` when V
+    is finite): ``joints.png`` only where n > 2."""
+    return tuple(f for f in FIGURE_NAMES if n_joints > 2 or f != "joints.png")
 
 
 def render_figures(log: Mapping[str, Any], scenario: Any = None) -> dict[str, Figure]:
@@ -111,6 +122,7 @@ def render_figures(log: Mapping[str, Any], scenario: Any = None) -> dict[str, Fi
         "estimates.png": lambda: fig_estimates(log),
         "rotation.png": lambda: fig_rotation(log),
         "lyapunov.png": lambda: fig_lyapunov(log, noise=None if noise is None else bool(noise)),
+        "joints.png": lambda: joints_figure(log, scenario),
     }
     figures: dict[str, Figure] = {}
     for name in FIGURE_NAMES:

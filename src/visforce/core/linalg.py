@@ -1,0 +1,100 @@
+"""Small dense linear algebra for the compiled core: a copy, a 2x2 inverse, an SPD solve.
+
+The hot path of the core needs only tiny systems - the plant's mass matrix (n x n, positive
+definite: :func:`spd_solve2` for the KKT system's Schur complement) and the law's 2 x 2 Gram
+matrix and ``Jmh Jh^+`` (:func:`inv2`) - so these are plain loops that run identically compiled
+and under ``NUMBA_DISABLE_JIT=1``; none uses :mod:`numpy.linalg` and none allocates (the core
+is compiled without Numba's reference-counted runtime, see :mod:`visforce.core.jit`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from visforce.core.jit import jit_inline
+
+
+@jit_inline
+def copyto(dst, src):
+    """``dst[i] = src[i]`` for a 1-D view: the array copy of the compiled core, which runs
+    without Numba's reference-counted runtime (so ``dst[:] = src`` is not available)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@jit_inline
+def spd_solve2(M, L, n, x, y):
+    """Solve ``M u = x`` and ``M v = y`` in place (x becomes u, y becomes v) for a symmetric
+    positive definite ``M[:n, :n]``, by its Cholesky factor ``M = L L^T``.
+
+    Parameters
+    ----------
+    M : (>= n, >= n) float64, read only (its lower triangle is used)
+    L : (>= n, >= n) float64, work (its lower triangle receives the factor)
+    n : int
+    x, y : (>= n,) float64, in/out
+
+    Returns
+    -------
+    int
+        0, or 1 when M is not numerically positive definite (a pivot <= 0 or not finite); x and
+        y are then garbage. The plant's KKT solve uses it for the Schur complement of the mass
+        matrix, which is positive definite for every physical arm.
+    """
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not (s > 0.0 and s < math.inf):
+            return 1
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = M[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    for i in range(n):  # L z = x
+        sx = x[i]
+        sy = y[i]
+        for k in range(i):
+            sx -= L[i, k] * x[k]
+            sy -= L[i, k] * y[k]
+        x[i] = sx / L[i, i]
+        y[i] = sy / L[i, i]
+    for i in range(n - 1, -1, -1):  # L^T u = z
+        sx = x[i]
+        sy = y[i]
+        for k in range(i + 1, n):
+            sx -= L[k, i] * x[k]
+            sy -= L[k, i] * y[k]
+        x[i] = sx / L[i, i]
+        y[i] = sy / L[i, i]
+    return 0
+
+
+@jit_inline
+def inv2(A, out):
+    """The inverse of a 2x2 matrix.
+
+    Parameters
+    ----------
+    A : (2, 2) float64
+    out : (2, 2) float64, out
+        ``A^{-1}`` (inf/NaN when the determinant is 0: the caller checks the returned value).
+
+    Returns
+    -------
+    float
+        ``det A``.
+    """
+    a = A[0, 0]
+    b = A[0, 1]
+    c = A[1, 0]
+    d = A[1, 1]
+    det = a * d - b * c
+    out[0, 0] = d / det
+    out[0, 1] = -b / det
+    out[1, 0] = -c / det
+    out[1, 1] = a / det
+    return det

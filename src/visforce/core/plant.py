@@ -1,0 +1,347 @@
+"""The constrained plant, any n: the KKT solve of SPEC section 1, RK4, and :class:`FastPlant`.
+
+Dynamics (9) with the rigid bilateral contact ``Psi(h(q)) = 0``::
+
+    [[M, -D^T], [D, 0]] [qdd; lambda] = [tau - n(q, qd); c(q, qd)]
+
+    n = C(q, qd) qd + g(q) + B qd + J_m^T B_t J_m qd,     D = d^T J_m,  d = grad Psi / |grad Psi|
+    c = -(rd^T H rd + grad Psi^T Jdot_m qd + 2 w Psidot + w^2 Psi) / |grad Psi|
+
+(Baumgarte rate w). M and ``C qd + g`` come from :func:`visforce.core.planar.dynamics` at the
+arm's true dynamic parameters; B (n, n) and B_t (2, 2) are the plant's full friction matrices.
+
+The (n + 1) system is solved by its Schur complement: with ``M u = tau - n`` and ``M v = D^T``
+(one Cholesky factorisation of the positive definite mass matrix, two right-hand sides,
+:func:`visforce.core.linalg.spd_solve2`), ``lambda = (c - D u) / (D v)`` and
+``qdd = u + v lambda``. It is ~3x cheaper than pivoted elimination of the whole (n + 1) system at
+n = 2, and the tests hold it to a NumPy solve of the full system at random states. A mass matrix
+that is not positive definite gives NaN (qdd and lambda), and ``D v = 0`` (a contact normal
+orthogonal to every joint's motion) gives inf/NaN, so a run that reaches either ends with a
+status rather than an exception.
+
+Integration: classical RK4 under a held torque (zero-order hold), ``substeps`` steps per period.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import namedtuple
+
+import numba
+import numpy as np
+
+from visforce.core.jit import jit, jit_inline
+from visforce.core.linalg import spd_solve2
+from visforce.core.planar import dynamics, kinematics, true_theta_d
+from visforce.core.surface import surface_eval
+
+#: lengths (n,) m; theta (p,) true dynamic parameters (A, Pi, mu used); gravity m/s^2;
+#: B (n, n) N m s/rad; Bt (2, 2) N s/m; baumgarte 1/s; skind int; spar (2,) surface params
+PlantModel = namedtuple(
+    "PlantModel", ["lengths", "theta", "gravity", "B", "Bt", "baumgarte", "skind", "spar"]
+)
+
+#: preallocated work arrays of :func:`accel` and :func:`step` (see :func:`make_data`): r (2,),
+#: J (2, n), jd (2,) = Jdot qd, g (2,), H (2, 2) of Psi, M (n, n), nv (n,) = n(q, qd),
+#: K (n+1, n+1) the Cholesky factor, b (n+1,) = u, D (n,) = d^T J_m, Dv (n,) = v of the Schur
+#: complement; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
+PlantData = namedtuple(
+    "PlantData",
+    [
+        "r",
+        "J",
+        "jd",
+        "g",
+        "H",
+        "M",
+        "nv",
+        "K",
+        "b",
+        "D",
+        "Dv",
+        "qs",
+        "v2",
+        "v3",
+        "v4",
+        "a1",
+        "a2",
+        "a3",
+        "a4",
+    ],
+)
+
+
+def make_data(model: PlantModel) -> PlantData:
+    """Fresh work arrays for ``model`` (one set per thread that steps the plant)."""
+    n = model.lengths.size
+    e = np.empty
+    return PlantData(
+        e(2), e((2, n)), e(2), e(2), e((2, 2)), e((n, n)), e(n), e((n + 1, n + 1)), e(n + 1),
+        e(n), e(n), *(e(n) for _ in range(8)),
+    )  # fmt: skip
+
+
+def make_plant(plant) -> tuple[PlantModel, PlantData]:
+    """The kernels' model and work arrays of a :class:`visforce.plant.ConstrainedPlant`.
+
+    Parameters
+    ----------
+    plant : ConstrainedPlant
+        Its surface must have a kernel kind (:class:`~visforce.surface.PlaneSurface`,
+        :class:`~visforce.surface.SineSurface`).
+
+    Returns
+    -------
+    (PlantModel, PlantData)
+    """
+    arm = plant.arm
+    f64 = np.float64
+    model = PlantModel(
+        lengths=np.ascontiguousarray(arm.link_lengths, dtype=f64),
+        # only A, Pi and mu are read; the friction entries (which need a diagonal B) are not
+        theta=np.ascontiguousarray(
+            true_theta_d(dataclasses.replace(arm, joint_friction=0.0), 0.0), dtype=f64
+        ),
+        gravity=float(arm.gravity),
+        B=np.ascontiguousarray(arm.joint_friction_matrix, dtype=f64),
+        Bt=np.ascontiguousarray(plant.contact_friction, dtype=f64).reshape(2, 2),
+        baumgarte=float(plant.baumgarte),
+        skind=int(plant.surface.kind),
+        spar=np.ascontiguousarray(plant.surface.params, dtype=f64),
+    )
+    return model, make_data(model)
+
+
+@jit_inline
+def accel(model, data, q, qd, tau, qdd):
+    """Joint accelerations and contact force from the KKT system (SPEC section 1).
+
+    Parameters
+    ----------
+    model : PlantModel
+    data : PlantData
+        Work arrays (overwritten).
+    q : (n,) rad
+    qd : (n,) rad/s
+    tau : (n,) N m
+    qdd : (n,) rad/s^2 out
+
+    Returns
+    -------
+    float
+        lambda : N, the contact force along d (> 0: the surface pushes). NaN (and qdd NaN) when
+        the KKT matrix is singular.
+    """
+    n = q.shape[0]
+    l = model.lengths
+    J = data.J
+    M = data.M
+    nv = data.nv
+    kinematics(l, q, qd, data.r, J, data.jd)
+    dynamics(model.theta, q, qd, model.gravity, M, nv)
+    rdx = 0.0
+    rdy = 0.0
+    for k in range(n):
+        rdx += J[0, k] * qd[k]
+        rdy += J[1, k] * qd[k]
+    Bt = model.Bt
+    fx = Bt[0, 0] * rdx + Bt[0, 1] * rdy
+    fy = Bt[1, 0] * rdx + Bt[1, 1] * rdy
+    B = model.B
+    for a in range(n):
+        s = nv[a]
+        for k in range(n):
+            s += B[a, k] * qd[k]
+        nv[a] = s + J[0, a] * fx + J[1, a] * fy
+    g = data.g
+    H = data.H
+    psi = surface_eval(model.skind, model.spar, data.r, g, H)
+    gx = g[0]
+    gy = g[1]
+    gn = math.hypot(gx, gy)
+    psid = gx * rdx + gy * rdy
+    w = model.baumgarte
+    quad = rdx * (H[0, 0] * rdx + H[0, 1] * rdy) + rdy * (H[1, 0] * rdx + H[1, 1] * rdy)
+    c = -(quad + gx * data.jd[0] + gy * data.jd[1] + 2.0 * w * psid + w * w * psi) / gn
+    dx = gx / gn
+    dy = gy / gn
+    # Schur complement of the KKT system: with M u = tau - n and M v = D^T,
+    # lambda = (c - D u) / (D v) and qdd = u + v lambda
+    u = data.b
+    v = data.Dv
+    D = data.D
+    for a in range(n):
+        Da = dx * J[0, a] + dy * J[1, a]
+        D[a] = Da
+        v[a] = Da
+        u[a] = tau[a] - nv[a]
+    if spd_solve2(M, data.K, n, u, v) != 0:
+        for a in range(n):
+            qdd[a] = math.nan
+        return math.nan
+    du = 0.0
+    dv = 0.0
+    for a in range(n):
+        du += D[a] * u[a]
+        dv += D[a] * v[a]
+    lam = (c - du) / dv
+    for a in range(n):
+        qdd[a] = u[a] + v[a] * lam
+    return lam
+
+
+@jit
+def contact_force(model, data, q, qd, tau):
+    """lambda : N, the contact force at (q, qd) under tau (the KKT multiplier; see :func:`accel`).
+
+    Uses ``data.a4`` for the accelerations it discards.
+    """
+    return accel(model, data, q, qd, tau, data.a4)
+
+
+@jit
+def step(model, data, q, qd, tau, dt, substeps):
+    """Advance (q, qd) in place by dt seconds under the held torque tau.
+
+    Classical RK4, ``substeps`` steps of ``dt / substeps`` (the stages of
+    ``ConstrainedPlant.step`` before the compiled core, in the same order).
+
+    Parameters
+    ----------
+    model : PlantModel
+    data : PlantData
+    q : (n,) rad, in/out
+    qd : (n,) rad/s, in/out
+    tau : (n,) N m
+    dt : float, s
+    substeps : int
+    """
+    n = q.shape[0]
+    h = dt / substeps
+    hh = 0.5 * h
+    h6 = h / 6.0
+    qs = data.qs
+    v2 = data.v2
+    v3 = data.v3
+    v4 = data.v4
+    a1 = data.a1
+    a2 = data.a2
+    a3 = data.a3
+    a4 = data.a4
+    for _ in range(substeps):
+        accel(model, data, q, qd, tau, a1)
+        for i in range(n):
+            qs[i] = q[i] + hh * qd[i]
+            v2[i] = qd[i] + hh * a1[i]
+        accel(model, data, qs, v2, tau, a2)
+        for i in range(n):
+            qs[i] = q[i] + hh * v2[i]
+            v3[i] = qd[i] + hh * a2[i]
+        accel(model, data, qs, v3, tau, a3)
+        for i in range(n):
+            qs[i] = q[i] + h * v3[i]
+            v4[i] = qd[i] + h * a3[i]
+        accel(model, data, qs, v4, tau, a4)
+        for i in range(n):
+            q[i] = q[i] + h6 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+            qd[i] = qd[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+
+
+@jit
+def step_force(model, data, q, qd, tau, dt, substeps, qdd):
+    """:func:`step`, then the accelerations ``qdd`` (out) and the returned contact force lambda : N
+    at the new state under the same torque: one period of :class:`FastPlant` in one call."""
+    step(model, data, q, qd, tau, dt, substeps)
+    return accel(model, data, q, qd, tau, qdd)
+
+
+def _entry(kernel, args: tuple):
+    """The compiled entry point of ``kernel`` for exactly the types of ``args``.
+
+    Calling it skips the dispatcher's type resolution, which for the model and data namedtuples
+    costs ~2.5 us a call (measured on the 2-core development machine), a third of the step's time;
+    the caller guarantees the argument types never change. Under ``NUMBA_DISABLE_JIT=1`` the
+    kernel is a plain function and is returned as it is.
+    """
+    compile_ = getattr(kernel, "compile", None)
+    if compile_ is None:
+        return kernel
+    return compile_(tuple(numba.typeof(a) for a in args))
+
+
+class FastPlant:
+    """The compiled constrained plant for a user's own control loop.
+
+    ::
+
+        fp = FastPlant(plant, q0, qd0, dt=1e-3, substeps=2)
+        q, qd = fp.step(tau)      # one period under the held torque tau
+        fp.lam                    # contact force at the new state under that torque
+
+    Parameters
+    ----------
+    plant : visforce.plant.ConstrainedPlant
+    q0 : (n,) rad
+    qd0 : (n,) rad/s
+    dt : float, s
+        The period of one :meth:`step`.
+    substeps : int
+        RK4 steps per period.
+
+    Attributes
+    ----------
+    q : (n,) rad
+        The current joint angles (the plant's own array: copy it to keep it).
+    qd : (n,) rad/s
+    qdd : (n,) rad/s^2
+        Accelerations at the current state under the last torque.
+    lam : float, N
+        Contact force at the current state under the last torque (0 torque before the first
+        step), the force a sensor reads at this sample (SPEC section 1).
+    t : float, s
+        Time since the start or the last :meth:`reset`.
+    """
+
+    def __init__(self, plant, q0, qd0, dt: float = 1e-3, substeps: int = 2) -> None:
+        self.model, self.data = make_plant(plant)
+        self.n = int(self.model.lengths.size)
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        if self.substeps < 1 or not self.dt > 0.0:
+            raise ValueError("dt must be > 0 and substeps >= 1")
+        self.q = np.empty(self.n)
+        self.qd = np.empty(self.n)
+        self.qdd = np.empty(self.n)
+        self._tau = np.zeros(self.n)
+        self._call = _entry(
+            step_force,
+            (self.model, self.data, self.q, self.qd, self._tau, self.dt, self.substeps, self.qdd),
+        )
+        self.reset(q0, qd0)
+
+    def reset(self, q0, qd0) -> None:
+        """Restart at (q0, qd0), t = 0, with zero torque."""
+        self.q[:] = np.asarray(q0, dtype=np.float64).reshape(self.n)
+        self.qd[:] = np.asarray(qd0, dtype=np.float64).reshape(self.n)
+        self._tau[:] = 0.0
+        self.t = 0.0
+        self.lam = float(accel(self.model, self.data, self.q, self.qd, self._tau, self.qdd))
+
+    def step(self, tau):
+        """Integrate one period under the held torque tau : (n,) N m.
+
+        Returns
+        -------
+        q : (n,) rad
+        qd : (n,) rad/s
+            The new state: the plant's own arrays (:attr:`q`, :attr:`qd`), updated in place by the
+            next step; copy them to keep them.
+        """
+        t = self._tau
+        t[:] = tau
+        self.lam = self._call(
+            self.model, self.data, self.q, self.qd, t, self.dt, self.substeps, self.qdd
+        )
+        self.t += self.dt
+        return self.q, self.qd
