@@ -15,16 +15,17 @@ def planar_noisefree():
     return log, summary
 
 
-@pytest.fixture(scope="session")
-def planar_lyapunov_paper():
-    """10 s noise-free run with the unlagged 'difference' image velocity in (35)."""
+@pytest.fixture(scope="session", params=["fast", "readable"])
+def planar_lyapunov_paper(request):
+    """10 s noise-free run with the unlagged 'difference' image velocity in (35), on each engine
+    explicitly (the compiled loop, and the Python loop calling the same kernels)."""
     sc = load_scenario("planar", ["noise.enabled=false", "sensors.image_velocity=difference"])
-    return run(sc)
+    return run(sc, engine=request.param)
 
 
-@pytest.fixture(scope="session")
-def planar_lyapunov_identity():
-    """As planar_lyapunov_paper but with R = I (gives up eq. 36)."""
+@pytest.fixture(scope="session", params=["fast", "readable"])
+def planar_lyapunov_identity(request):
+    """As planar_lyapunov_paper but with R = I (gives up eq. 36), on each engine."""
     sc = load_scenario(
         "planar",
         [
@@ -33,4 +34,4 @@ def planar_lyapunov_identity():
             "controller.rotation=identity",
         ],
     )
-    return run(sc)
+    return run(sc, engine=request.param)

@@ -29,12 +29,15 @@ def cost(q: np.ndarray, values: dict) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def noise_free_runs():
-    """10 s noise-free runs: the scenario, with k_psi = 0, and with R = I (0.2 s each)."""
+    """10 s noise-free runs: the scenario, with k_psi = 0, and with R = I (0.2 s each), and the
+    scenario once more on the Python engine (~1.5 s)."""
     out = {}
     for label, extra in (("psi", []), ("no_psi", ["controller.k_psi=0"]),
                          ("identity", ["controller.rotation=identity"])):  # fmt: skip
         sc = load_scenario("planar3", NOISE_FREE + extra)
-        out[label] = (sc, *run(sc))
+        out[label] = (sc, *run(sc, engine="fast"))
+    sc = load_scenario("planar3", NOISE_FREE)
+    out["psi_python"] = (sc, *run(sc, engine="readable"))
     return out
 
 
@@ -158,7 +161,7 @@ def test_psi_keeps_the_joints_nearer_mid_range(noise_free_runs):
 
 
 def test_lyapunov_check_passes_and_fails_with_identity(noise_free_runs):
-    for label in ("psi", "no_psi"):
+    for label in ("psi", "no_psi", "psi_python"):  # both engines, explicitly
         _, log, summary = noise_free_runs[label]
         assert summary["status"] == "completed"
         chk = lyapunov_check(log.t, log["V"], log["V_rhs"])

@@ -153,3 +153,25 @@ def test_monitor_jacobians_equal_the_two_link_formula():
     np.testing.assert_allclose(J3[:, 1, 2], th3[:, 5] * np.cos(p3), rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(_sigma_min(J3), np.linalg.svd(J3, compute_uv=False)[:, -1],
                                rtol=1e-6, atol=1e-9)  # fmt: skip
+
+
+def test_a_setup_reruns_bit_identically_on_both_engines():
+    """Issue 9 item 5: reset(seed) everywhere - running one (noisy) Setup twice on each engine
+    gives the same log bit for bit, and the two engines agree."""
+    from visforce.experiment import build
+    from visforce.fast import simulate_fast
+    from visforce.simulate import simulate
+
+    su = build(load_scenario("planar", ["sim.duration=0.3"]))  # noise on
+
+    def python():
+        su.reset()
+        return simulate(su.plant, su.sensors, su.controller, su.reference, su.q0, su.qd0,
+                        su.duration, su.dt, su.substeps)  # fmt: skip
+
+    a, b = simulate_fast(su), simulate_fast(su)
+    c, d = python(), python()
+    for key in ("q", "tau", "x_meas", "lam_meas", "theta_d_hat"):
+        np.testing.assert_array_equal(a[key], b[key])
+        np.testing.assert_array_equal(c[key], d[key])
+        np.testing.assert_allclose(a[key], c[key], rtol=1e-12, atol=1e-12)

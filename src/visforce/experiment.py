@@ -341,6 +341,7 @@ def run(
 
         log = simulate_fast(setup, duration=duration, progress=progress)
     else:
+        setup.reset()  # as simulate_fast does: a rerun of the setup is the same run
         log = simulate(
             setup.plant,
             setup.sensors,

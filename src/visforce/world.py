@@ -215,3 +215,13 @@ class Setup:
     dt: float
     substeps: int
     truth: Truth
+
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the state it was built in: the controller's initial estimates and integrator,
+        the sensors' filters and their noise generator re-seeded with ``seed`` (default: the
+        scenario's ``sim.seed``). Both engines call it before they run, so running one Setup
+        twice, on either engine, gives the same log bit for bit."""
+        if seed is None:
+            seed = self.scenario.get("sim.seed") if self.scenario is not None else None
+        self.sensors.reset(seed)
+        self.controller.reset()

@@ -45,8 +45,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from visforce.core import planar
-from visforce.core.camera import image_jacobian as _cam_jacobian
+from visforce.core import belief, planar
 from visforce.core.jit import jit, jit_inline
 from visforce.core.linalg import copyto, inv2
 from visforce.core.surface import surface_normal
@@ -166,106 +165,40 @@ def _project_ball(theta, centre, radius):
 
 # --------------------------------------------------------------------------- belief models
 @jit_inline
-def _rbf(centres, width, q, phi, rate, qd, with_rate):
-    """phi_k = exp(-|q - c_k|^2 / width^2) and, if with_rate, d phi_k/dt along qd."""
-    w2 = width * width
-    for k in range(centres.shape[0]):
-        d2 = 0.0
-        dq = 0.0
-        for j in range(centres.shape[1]):
-            dd = q[j] - centres[k, j]
-            d2 += dd * dd
-            dq += dd * qd[j]
-        p = math.exp(-d2 / w2)
-        phi[k] = p
-        if with_rate:
-            rate[k] = p * (-2.0 / w2) * dq
-
-
-@jit_inline
-def _camera_model_jac(model, data, q, J):
-    """J = J_I(h(q; l)) J_m(q; l) of the known-camera image model."""
-    planar.fk(model.cam_l, q, data.r2)
-    _cam_jacobian(model.cam, data.r2, data.cJI)
-    planar.jac(model.cam_l, q, data.cJm)
-    for i in range(2):
-        for j in range(model.n):
-            J[i, j] = data.cJI[i, 0] * data.cJm[0, j] + data.cJI[i, 1] * data.cJm[1, j]
-
-
-@jit_inline
 def image_jac(model, data, q, th, J):
     """J_hat(q; th) : (2, n) px/rad of the controller's image model (linear in th)."""
     k = model.image_kind
     if k == IMAGE_STRUCTURAL:
         planar.image_jac(q, th, J)
     elif k == IMAGE_RBF:
-        N = model.img_centres.shape[0]
-        _rbf(model.img_centres, model.img_width, q, data.phi_i, data.rate_i, q, False)
-        n = model.n
-        for i in range(2):
-            for j in range(n):
-                acc = 0.0
-                for u in range(N):
-                    acc += th[(i * n + j) * N + u] * data.phi_i[u]
-                J[i, j] = acc
+        belief.rbf_image_jac(model.img_centres, model.img_width, th, q, J, data.phi_i)
     else:
-        _camera_model_jac(model, data, q, J)
+        belief.camera_model_jac(model.cam, model.cam_l, q, J, data.r2, data.cJI, data.cJm)
 
 
 @jit_inline
 def image_jac_dot(model, data, q, qd, th, Jd):
     """d J_hat / dt along qd at fixed th : (2, n) px/(rad s)."""
     k = model.image_kind
-    n = model.n
     if k == IMAGE_STRUCTURAL:
         planar.image_jac_dot(q, qd, th, Jd)
     elif k == IMAGE_RBF:
-        N = model.img_centres.shape[0]
-        _rbf(model.img_centres, model.img_width, q, data.phi_i, data.rate_i, qd, True)
-        for i in range(2):
-            for j in range(n):
-                acc = 0.0
-                for u in range(N):
-                    acc += th[(i * n + j) * N + u] * data.rate_i[u]
-                Jd[i, j] = acc
-    else:  # central difference along qd, h = 1e-6 / |qd| (error ~1e-10)
-        nrm = 0.0
-        for j in range(n):
-            nrm += qd[j] * qd[j]
-        nrm = math.sqrt(nrm)
-        if nrm == 0.0:
-            Jd[:, :] = 0.0
-            return
-        h = 1e-6 / nrm
-        qq = data.vn2
-        for j in range(n):
-            qq[j] = q[j] + h * qd[j]
-        _camera_model_jac(model, data, qq, data.cJ)
-        for j in range(n):
-            qq[j] = q[j] - h * qd[j]
-        _camera_model_jac(model, data, qq, data.cJ2)
-        for i in range(2):
-            for j in range(n):
-                Jd[i, j] = (data.cJ[i, j] - data.cJ2[i, j]) / (2.0 * h)
+        belief.rbf_image_jac_dot(
+            model.img_centres, model.img_width, th, q, qd, Jd, data.phi_i, data.rate_i
+        )
+    else:
+        belief.camera_model_jac_dot(model.cam, model.cam_l, q, qd, Jd, data.vn2, data.cJ,
+                                    data.cJ2, data.r2, data.cJI, data.cJm)  # fmt: skip
 
 
 @jit_inline
 def image_regressor(model, data, q, qd, Y):
-    """Y_ki(q, qd) : (2, p_ki) with ``Y_ki th = J_hat(q; th) qd`` (15)."""
+    """Y_ki(q, qd) : (2, p_ki) with ``Y_ki th = J_hat(q; th) qd`` (15); empty for the camera."""
     k = model.image_kind
     if k == IMAGE_STRUCTURAL:
         planar.Y_ki(q, qd, Y)
     elif k == IMAGE_RBF:
-        N = model.img_centres.shape[0]
-        n = model.n
-        _rbf(model.img_centres, model.img_width, q, data.phi_i, data.rate_i, q, False)
-        Y[:, :] = 0.0
-        for j in range(n):
-            for u in range(N):
-                b = qd[j] * data.phi_i[u]
-                Y[0, j * N + u] = b
-                Y[1, n * N + j * N + u] = b
+        belief.rbf_image_regressor(model.img_centres, model.img_width, q, qd, Y, data.phi_i)
 
 
 @jit_inline
@@ -274,12 +207,7 @@ def normal_regressor(model, data, q, Y):
     if model.normal_kind == NORMAL_STRUCTURAL:
         planar.Y_md(q, Y)
     else:
-        N = model.nrm_centres.shape[0]
-        _rbf(model.nrm_centres, model.nrm_width, q, data.phi_n, data.phi_n, q, False)
-        Y[:, :] = 0.0
-        for i in range(model.n):
-            for u in range(N):
-                Y[i, i * N + u] = data.phi_n[u]
+        belief.rbf_normal_regressor(model.nrm_centres, model.nrm_width, q, Y, data.phi_n)
 
 
 # --------------------------------------------------------------------------- rotation

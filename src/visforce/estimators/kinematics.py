@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.core import belief as _b
 from visforce.core import planar as _k
 
 Array = NDArray[np.float64]
@@ -156,25 +157,25 @@ class CameraImageJacobian:
 
     def __init__(self, camera, lengths: ArrayLike) -> None:
         self.camera = camera
-        self.lengths = np.asarray(lengths, float)
+        self.lengths = np.ascontiguousarray(lengths, dtype=float)
         self.kin = PlanarImageKinematics(self.lengths.size)
         self.n = self.lengths.size
         self.n_params = 0
 
     def jacobian(self, q: ArrayLike, theta: Array) -> Array:
         """J_hat(q) : (2, n) px/rad (theta is ignored: there is none)."""
-        r = self.kin.forward_kinematics(q, self.lengths)
-        return self.camera.jacobian(r) @ self.kin.task_jacobian(q, self.lengths)
+        J, r, JI, Jm = np.empty((2, self.n)), np.empty(2), np.empty((2, 2)), np.empty((2, self.n))
+        _b.camera_model_jac(self.camera.params, self.lengths, _a(q), J, r, JI, Jm)
+        return J
 
     def jacobian_dot(self, q: ArrayLike, qd: ArrayLike, theta: Array) -> Array:
         """dJ_hat/dt along qd : (2, n), by a central difference (h = 1e-6 rad: error ~1e-10)."""
-        q = np.asarray(q, float)
-        qd = np.asarray(qd, float)
-        nrm = float(np.linalg.norm(qd))
-        if nrm == 0.0:
-            return np.zeros((2, self.n))
-        h = 1e-6 / nrm
-        return (self.jacobian(q + h * qd, theta) - self.jacobian(q - h * qd, theta)) / (2 * h)
+        n = self.n
+        Jd, J1, J2 = np.empty((2, n)), np.empty((2, n)), np.empty((2, n))
+        _b.camera_model_jac_dot(self.camera.params, self.lengths, _a(q), _a(qd), Jd,
+                                np.empty(n), J1, J2, np.empty(2), np.empty((2, 2)),
+                                np.empty((2, n)))  # fmt: skip
+        return Jd
 
     def Y(self, q: ArrayLike, qd: ArrayLike) -> Array:
         """An empty regressor : (2, 0)."""

@@ -11,6 +11,8 @@ is linear in its weights, so it plugs into the same update laws as the structura
   ``Y[i, (i n + j) N + k] = phi_k(q) qd_j`` (2 x 2nN), updated as (35).
 
 ``phi_k(q) = exp(-|q - c_k|^2 / width^2)`` with centres on an even grid over the joint box.
+The mathematics is compiled once, in :mod:`visforce.core.belief` (the law calls it there); these
+classes wrap it with NumPy-returning methods for fitting and analysis.
 """
 
 from __future__ import annotations
@@ -20,7 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.core import belief as _b
+
 Array = NDArray[np.float64]
+
+
+def _a(x: ArrayLike) -> Array:
+    return np.ascontiguousarray(x, dtype=float)
 
 
 class RBFFitError(np.linalg.LinAlgError):
@@ -56,16 +64,20 @@ class RBFNetwork:
         """Number of units N."""
         return int(self.centres.shape[0])
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "centres", np.ascontiguousarray(self.centres, dtype=float))
+
     def phi(self, q: ArrayLike) -> Array:
-        """Unit activations : (N,)."""
-        d = np.asarray(q, float)[None, :] - self.centres
-        return np.exp(-np.einsum("ij,ij->i", d, d) / self.width**2)
+        """Unit activations : (N,) (the compiled :func:`visforce.core.belief.rbf_phi`)."""
+        p = np.empty(self.size)
+        _b.rbf_phi(self.centres, float(self.width), _a(q), p)
+        return p
 
     def phi_and_rate(self, q: ArrayLike, qd: ArrayLike) -> tuple[Array, Array]:
         """Activations (N,) and their time derivative along qd (N,) 1/s."""
-        d = np.asarray(q, float)[None, :] - self.centres
-        p = np.exp(-np.einsum("ij,ij->i", d, d) / self.width**2)
-        return p, p * (-2.0 / self.width**2) * (d @ np.asarray(qd, float))
+        p, r = np.empty(self.size), np.empty(self.size)
+        _b.rbf_phi_rate(self.centres, float(self.width), _a(q), _a(qd), p, r)
+        return p, r
 
     def fit(self, samples_q: Array, values: Array, rcond: float = 1e-10) -> Array:
         """Least-squares weights (N, k) with ``phi(q)^T W ~ values`` at the sample points.
@@ -101,7 +113,10 @@ class RBFNormalError:
 
     def Y(self, q: ArrayLike) -> Array:
         """Y(q) : (n, n N)."""
-        return np.kron(np.eye(self.n), self.net.phi(q)[None, :])
+        Y = np.empty((self.n, self.n_params))
+        net = self.net
+        _b.rbf_normal_regressor(net.centres, float(net.width), _a(q), Y, np.empty(net.size))
+        return Y
 
 
 class RBFImageJacobian:
@@ -112,26 +127,27 @@ class RBFImageJacobian:
         self.n = int(n)
         self.n_params = 2 * self.n * network.size
 
-    def _W(self, theta: Array) -> Array:
-        return np.asarray(theta, float).reshape(2, self.n, self.net.size)
-
     def jacobian(self, q: ArrayLike, theta: Array) -> Array:
         """J_hat(q; w) : (2, n) px/rad."""
-        return self._W(theta) @ self.net.phi(q)
+        J = np.empty((2, self.n))
+        net = self.net
+        _b.rbf_image_jac(net.centres, float(net.width), _a(theta), _a(q), J, np.empty(net.size))
+        return J
 
     def jacobian_dot(self, q: ArrayLike, qd: ArrayLike, theta: Array) -> Array:
         """dJ_hat/dt along qd with fixed weights : (2, n) px/(rad s)."""
-        _, rate = self.net.phi_and_rate(q, qd)
-        return self._W(theta) @ rate
+        J = np.empty((2, self.n))
+        net, N = self.net, self.net.size
+        _b.rbf_image_jac_dot(net.centres, float(net.width), _a(theta), _a(q), _a(qd), J,
+                             np.empty(N), np.empty(N))  # fmt: skip
+        return J
 
     def Y(self, q: ArrayLike, qd: ArrayLike) -> Array:
         """Y(q, qd) : (2, 2 n N) with ``Y w = J_hat(q; w) qd``."""
-        p = self.net.phi(q)
-        N, n = self.net.size, self.n
-        Y = np.zeros((2, 2 * n * N))
-        block = np.kron(np.asarray(qd, float), p)  # (n N,), index j N + k
-        Y[0, : n * N] = block
-        Y[1, n * N :] = block
+        Y = np.empty((2, self.n_params))
+        net = self.net
+        _b.rbf_image_regressor(net.centres, float(net.width), _a(q), _a(qd), Y,
+                               np.empty(net.size))  # fmt: skip
         return Y
 
     def fit(self, samples_q: Array, jacobians: Array) -> Array:

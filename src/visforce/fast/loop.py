@@ -173,7 +173,7 @@ def simulate_fast(setup, duration: float | None = None, progress=None, chunk: in
     if N < 1:  # as the readable loop
         raise ValueError("duration must cover at least one control period")
     c = setup.controller
-    c.reset()
+    setup.reset()  # as the Python engine: a rerun of the setup is the same run
     sens = setup.sensors
     t = np.arange(N) * dt
     ref_x, ref_v, ref_a = setup.reference.path.samples(t)
