@@ -286,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", action="store_true", help="print nothing but errors")
     c.set_defaults(func=cmd_compare)
     sweepcmd.add_parser(sub, FORCE_HELP)  # visforce sweep
+    __import__("visforce.atlascmd", fromlist=["x"]).add_parser(sub, FORCE_HELP)  # visforce atlas
     __import__("visforce.tunecmd", fromlist=["add_parser"]).add_parser(sub)  # visforce tune
     __import__("visforce.plotcmd", fromlist=["add_parser"]).add_parser(sub)  # visforce plot
     __import__("visforce.scenariocmd", fromlist=["x"]).add_show_parser(sub)  # visforce show

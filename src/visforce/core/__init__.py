@@ -21,4 +21,6 @@ Modules
 :mod:`~visforce.core.camera`   the thin-lens camera with a pose
 :mod:`~visforce.core.plant`    the constrained plant (KKT solve, RK4) and :class:`FastPlant`
 :mod:`~visforce.core.law`      one period of the paper's law, :func:`law_step`
+:mod:`~visforce.core.law_model` its Model/Data (:data:`LawModel`, :data:`LawData`)
+:mod:`~visforce.core.belief`   the RBF and known-camera belief models
 """

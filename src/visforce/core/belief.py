@@ -12,9 +12,10 @@ parameters - the image Jacobian of a camera whose depth varies and the constrain
 The known-camera model (the best-case baselines' belief when the camera is tilted) is
 ``J_hat(q) = J_I(h(q; l)) J_m(q; l)``, with no parameters, its rate a central difference.
 
-These kernels are the one home of that mathematics: :func:`visforce.core.law.law_step` calls
-them and the Python classes of :mod:`visforce.estimators` (used to fit initial weights and by the
-analysis) wrap them. The structural models of Sec. IV live in :mod:`visforce.core.planar`.
+These kernels are the one home of that mathematics: the last four functions dispatch on the
+law's model kind codes (structural, RBF, camera) for :func:`visforce.core.law.law_step`, and the
+Python classes of :mod:`visforce.estimators` (used to fit initial weights and by the analysis)
+wrap the others. The structural models of Sec. IV live in :mod:`visforce.core.planar`.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import math
 from visforce.core import planar
 from visforce.core.camera import image_jacobian
 from visforce.core.jit import jit, jit_inline
+from visforce.core.law_model import IMAGE_RBF, IMAGE_STRUCTURAL, NORMAL_STRUCTURAL
 
 
 # --------------------------------------------------------------------------- RBF networks
@@ -143,3 +145,50 @@ def camera_model_jac_dot(cam, l, q, qd, Jd, qq, J1, J2, r, JI, Jm):
     for i in range(2):
         for j in range(n):
             Jd[i, j] = (J1[i, j] - J2[i, j]) / (2.0 * h)
+
+
+# --------------------------------------------------------------------------- the law's dispatch
+@jit_inline
+def image_jac(model, data, q, th, J):
+    """J_hat(q; th) : (2, n) px/rad of the controller's image model (linear in th)."""
+    k = model.image_kind
+    if k == IMAGE_STRUCTURAL:
+        planar.image_jac(q, th, J)
+    elif k == IMAGE_RBF:
+        rbf_image_jac(model.img_centres, model.img_width, th, q, J, data.phi_i)
+    else:
+        camera_model_jac(model.cam, model.cam_l, q, J, data.r2, data.cJI, data.cJm)
+
+
+@jit_inline
+def image_jac_dot(model, data, q, qd, th, Jd):
+    """d J_hat / dt along qd at fixed th : (2, n) px/(rad s)."""
+    k = model.image_kind
+    if k == IMAGE_STRUCTURAL:
+        planar.image_jac_dot(q, qd, th, Jd)
+    elif k == IMAGE_RBF:
+        rbf_image_jac_dot(
+            model.img_centres, model.img_width, th, q, qd, Jd, data.phi_i, data.rate_i
+        )
+    else:
+        camera_model_jac_dot(model.cam, model.cam_l, q, qd, Jd, data.vn2, data.cJ,
+                                    data.cJ2, data.r2, data.cJI, data.cJm)  # fmt: skip
+
+
+@jit_inline
+def image_regressor(model, data, q, qd, Y):
+    """Y_ki(q, qd) : (2, p_ki) with ``Y_ki th = J_hat(q; th) qd`` (15); empty for the camera."""
+    k = model.image_kind
+    if k == IMAGE_STRUCTURAL:
+        planar.Y_ki(q, qd, Y)
+    elif k == IMAGE_RBF:
+        rbf_image_regressor(model.img_centres, model.img_width, q, qd, Y, data.phi_i)
+
+
+@jit_inline
+def normal_regressor(model, data, q, Y):
+    """Y_md(q) : (n, p_md) with ``Y_md th_md ~ J_m^T (d - d_hat)`` (18)."""
+    if model.normal_kind == NORMAL_STRUCTURAL:
+        planar.Y_md(q, Y)
+    else:
+        rbf_normal_regressor(model.nrm_centres, model.nrm_width, q, Y, data.phi_n)

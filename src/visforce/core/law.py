@@ -41,93 +41,34 @@ structural Y_md (2n), 1 an RBF network per joint (n N).
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 
 import numpy as np
 
-from visforce.core import belief, planar
-from visforce.core.jit import jit, jit_inline
-from visforce.core.linalg import copyto, inv2
+from visforce.core import planar
+from visforce.core.belief import image_jac, image_jac_dot, image_regressor, normal_regressor
+from visforce.core.jit import jit_inline
+from visforce.core.law_model import (  # noqa: F401 (the law's codes, re-exported)
+    IMAGE_CAMERA,
+    IMAGE_RBF,
+    IMAGE_STRUCTURAL,
+    NORMAL_RBF,
+    NORMAL_STRUCTURAL,
+    OK,
+    QRDD_DIFFERENCE,
+    QRDD_DIRECTIONAL,
+    QRDD_NONE,
+    SG_DEADZONE,
+    SG_NONE,
+    SG_PROJECTION,
+    SG_SIGMA,
+    SINGULAR,
+    LawData,
+    LawModel,
+    law_reset,
+    new_data,
+)
+from visforce.core.linalg import inv2
 from visforce.core.surface import surface_normal
-
-#: image-model kind codes
-IMAGE_STRUCTURAL, IMAGE_RBF, IMAGE_CAMERA = 0, 1, 2
-#: normal-error model kind codes
-NORMAL_STRUCTURAL, NORMAL_RBF = 0, 1
-#: qr_ddot method codes
-QRDD_DIRECTIONAL, QRDD_DIFFERENCE, QRDD_NONE = 0, 1, 2
-#: safeguard codes
-SG_NONE, SG_PROJECTION, SG_SIGMA, SG_DEADZONE = 0, 1, 2, 3
-#: law_step return codes
-OK, SINGULAR = 0, 1
-
-LawModel = namedtuple(
-    "LawModel",
-    [
-        "n", "dt", "alpha", "beta", "gamma", "K", "L_ki", "L_d", "L_f", "L_md",
-        "rot_identity", "qrdd", "adapt", "gravity", "guard_cos", "mu",
-        "safeguard", "sigma", "deadzone_px", "radii",
-        "th0_ki", "th0_f", "th0_md", "th0_d", "lhat", "skind", "spar",
-        "image_kind", "img_centres", "img_width", "cam", "cam_l",
-        "normal_kind", "nrm_centres", "nrm_width",
-        "k_psi", "q_rest", "q_span",
-    ],
-)  # fmt: skip
-LawModel.__doc__ = """What the law *is*: gains, option codes, the initial estimates and the fixed
-models of the belief (immutable). Built by :func:`visforce.control.cheah2010.law_model`."""
-
-LawData = namedtuple(
-    "LawData",
-    [
-        "th_ki", "th_f", "th_md", "th_d", "cs", "prev_Rd", "prev_qr",
-        "s", "qr_dot", "Rd", "d_hat", "R_angle",
-        "Jh", "Jmh", "Jp", "Gi", "JI", "P", "psi", "Np", "Jv", "xr", "qa",
-        "Yd", "Yf", "Ymd", "Yki", "tf", "tmd", "tki", "Jhd", "Jmd", "dJp",
-        "vn", "vn2", "v2", "v2b", "r2", "phi_i", "rate_i", "phi_n",
-        "cJ", "cJ2", "cJm", "cJI", "u_md", "u_d", "vd", "u_ki",
-    ],
-)  # fmt: skip
-LawData.__doc__ = """What the law is *doing*: the estimates and integrator state (``th_*``;
-``cs = (dF, has_prev)``, ``prev_Rd``, ``prev_qr``), this sample's diagnostics (``s``,
-``qr_dot``, ``Rd``, ``d_hat``, ``R_angle`` (1,)) and preallocated scratch."""
-
-
-def new_data(model: LawModel) -> LawData:
-    """A :class:`LawData` for ``model``, at its initial estimates (see :func:`law_reset`)."""
-    n = model.n
-    p_ki, p_md, p_d = model.th0_ki.size, model.th0_md.size, model.th0_d.size
-    z = np.zeros
-    ni = max(model.img_centres.shape[0], 1)
-    nn = max(model.nrm_centres.shape[0], 1)
-    d = LawData(
-        z(p_ki), z(n), z(p_md), z(p_d), z(2), z(2), z(n),
-        z(n), z(n), z(2), z(2), z(1),
-        z((2, n)), z((2, n)), z((n, 2)), z((2, 2)), z((2, 2)), z((2, 2)), z(n), z(n), z(n),
-        z(2), z(n),
-        z((n, p_d)), z((n, n)), z((n, p_md)), z((2, p_ki)), z(n), z(p_md), z(p_ki),
-        z((2, n)), z((2, n)), z((n, 2)),
-        z(n), z(n), z(2), z(2), z(2), z(ni), z(ni), z(nn),
-        z((2, n)), z((2, n)), z((2, n)), z((2, 2)), z(p_md), z(p_d), z(p_d), z(p_ki),
-    )  # fmt: skip
-    law_reset(model, d)
-    return d
-
-
-@jit
-def law_reset(model, data):
-    """Back to the initial estimates, ``dF = 0`` and no history."""
-    copyto(data.th_ki, model.th0_ki)
-    copyto(data.th_f, model.th0_f)
-    copyto(data.th_md, model.th0_md)
-    copyto(data.th_d, model.th0_d)
-    data.cs[:] = 0.0
-    data.prev_Rd[:] = 0.0
-    data.prev_qr[:] = 0.0
-    data.s[:] = 0.0
-    data.qr_dot[:] = 0.0
-    data.Rd[:] = 0.0
-    data.d_hat[:] = 0.0
-    data.R_angle[0] = 0.0
 
 
 # --------------------------------------------------------------------------- small algebra
@@ -161,53 +102,6 @@ def _project_ball(theta, centre, radius):
     if nrm > radius:
         for i in range(theta.size):
             theta[i] = centre[i] + (theta[i] - centre[i]) * (radius / nrm)
-
-
-# --------------------------------------------------------------------------- belief models
-@jit_inline
-def image_jac(model, data, q, th, J):
-    """J_hat(q; th) : (2, n) px/rad of the controller's image model (linear in th)."""
-    k = model.image_kind
-    if k == IMAGE_STRUCTURAL:
-        planar.image_jac(q, th, J)
-    elif k == IMAGE_RBF:
-        belief.rbf_image_jac(model.img_centres, model.img_width, th, q, J, data.phi_i)
-    else:
-        belief.camera_model_jac(model.cam, model.cam_l, q, J, data.r2, data.cJI, data.cJm)
-
-
-@jit_inline
-def image_jac_dot(model, data, q, qd, th, Jd):
-    """d J_hat / dt along qd at fixed th : (2, n) px/(rad s)."""
-    k = model.image_kind
-    if k == IMAGE_STRUCTURAL:
-        planar.image_jac_dot(q, qd, th, Jd)
-    elif k == IMAGE_RBF:
-        belief.rbf_image_jac_dot(
-            model.img_centres, model.img_width, th, q, qd, Jd, data.phi_i, data.rate_i
-        )
-    else:
-        belief.camera_model_jac_dot(model.cam, model.cam_l, q, qd, Jd, data.vn2, data.cJ,
-                                    data.cJ2, data.r2, data.cJI, data.cJm)  # fmt: skip
-
-
-@jit_inline
-def image_regressor(model, data, q, qd, Y):
-    """Y_ki(q, qd) : (2, p_ki) with ``Y_ki th = J_hat(q; th) qd`` (15); empty for the camera."""
-    k = model.image_kind
-    if k == IMAGE_STRUCTURAL:
-        planar.Y_ki(q, qd, Y)
-    elif k == IMAGE_RBF:
-        belief.rbf_image_regressor(model.img_centres, model.img_width, q, qd, Y, data.phi_i)
-
-
-@jit_inline
-def normal_regressor(model, data, q, Y):
-    """Y_md(q) : (n, p_md) with ``Y_md th_md ~ J_m^T (d - d_hat)`` (18)."""
-    if model.normal_kind == NORMAL_STRUCTURAL:
-        planar.Y_md(q, Y)
-    else:
-        belief.rbf_normal_regressor(model.nrm_centres, model.nrm_width, q, Y, data.phi_n)
 
 
 # --------------------------------------------------------------------------- rotation
