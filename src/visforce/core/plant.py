@@ -45,7 +45,7 @@ PlantModel = namedtuple(
 #: preallocated work arrays of :func:`accel` and :func:`step` (see :func:`make_data`): r (2,),
 #: J (2, n), jd (2,) = Jdot qd, g (2,), H (2, 2) of Psi, M (n, n), nv (n,) = n(q, qd),
 #: K (n+1, n+1) the Cholesky factor, b (n+1,) = u, D (n,) = d^T J_m, Dv (n,) = v of the Schur
-#: complement; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
+#: complement, rd (2,) the tool velocity; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
 PlantData = namedtuple(
     "PlantData",
     [
@@ -60,6 +60,7 @@ PlantData = namedtuple(
         "b",
         "D",
         "Dv",
+        "rd",
         "qs",
         "v2",
         "v3",
@@ -78,7 +79,7 @@ def make_data(model: PlantModel) -> PlantData:
     e = np.empty
     return PlantData(
         e(2), e((2, n)), e(2), e(2), e((2, 2)), e((n, n)), e(n), e((n + 1, n + 1)), e(n + 1),
-        e(n), e(n), *(e(n) for _ in range(8)),
+        e(n), e(n), e(2), *(e(n) for _ in range(8)),
     )  # fmt: skip
 
 
@@ -114,8 +115,92 @@ def make_plant(plant) -> tuple[PlantModel, PlantData]:
 
 
 @jit_inline
+def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, rd):
+    """The KKT solve of SPEC section 1 for any arm and task dimension m: the one home of the
+    constrained dynamics (the planar plant below and the spatial plant of
+    :mod:`visforce.spatial.plant` both call it).
+
+    ``[[M, -D^T], [D, 0]] [qdd; lambda] = [tau - n; c]`` with ``n = nv + B qd + J^T B_t J qd``,
+    ``D = d^T J``, ``d = g / |g|`` and ``c = -(rd^T H rd + g^T jd + 2 w Psidot + w^2 Psi) / |g|``,
+    solved by its Schur complement through the Cholesky factor of M.
+
+    Parameters
+    ----------
+    M : (n, n) kg m^2, the mass matrix (read only)
+    nv : (n,) N m, ``C(q, qd) qd + g(q)`` in; the full ``n(q, qd)`` (friction added) out
+    J : (m, n) m/rad, the tool Jacobian; jd : (m,) m/s^2, ``Jdot qd``
+    B : (n, n) N m s/rad joint friction; Bt : (m, m) N s/m contact friction
+    psi : float, Psi at the tool; g : (m,) its gradient; H : (m, m) its Hessian
+    w : float, 1/s, the Baumgarte rate
+    qd, tau : (n,) the joint velocity and the held torque
+    qdd : (n,) out
+    L : (>= n, >= n), u, v, D : (>= n,), rd : (m,) work arrays
+
+    Returns
+    -------
+    float
+        lambda : N along d (> 0: the surface pushes); NaN (qdd NaN) when M is not positive
+        definite.
+    """
+    m = J.shape[0]
+    n = qd.shape[0]
+    for i in range(m):
+        acc = 0.0
+        for k in range(n):
+            acc += J[i, k] * qd[k]
+        rd[i] = acc
+    for a in range(n):
+        s = nv[a]
+        for k in range(n):
+            s += B[a, k] * qd[k]
+        for i in range(m):
+            f = 0.0
+            for j in range(m):
+                f += Bt[i, j] * rd[j]
+            s += J[i, a] * f
+        nv[a] = s
+    gn2 = 0.0
+    psid = 0.0
+    quad = 0.0
+    gjd = 0.0
+    for i in range(m):
+        gn2 += g[i] * g[i]
+        psid += g[i] * rd[i]
+        gjd += g[i] * jd[i]
+        hr = 0.0
+        for j in range(m):
+            hr += H[i, j] * rd[j]
+        quad += rd[i] * hr
+    gn = math.sqrt(gn2)
+    c = -(quad + gjd + 2.0 * w * psid + w * w * psi) / gn
+    # Schur complement: with M u = tau - n and M v = D^T, lambda = (c - D u) / (D v),
+    # qdd = u + v lambda
+    for a in range(n):
+        Da = 0.0
+        for i in range(m):
+            Da += g[i] * J[i, a]
+        Da /= gn
+        D[a] = Da
+        v[a] = Da
+        u[a] = tau[a] - nv[a]
+    if spd_solve2(M, L, n, u, v) != 0:
+        for a in range(n):
+            qdd[a] = math.nan
+        return math.nan
+    du = 0.0
+    dv = 0.0
+    for a in range(n):
+        du += D[a] * u[a]
+        dv += D[a] * v[a]
+    lam = (c - du) / dv
+    for a in range(n):
+        qdd[a] = u[a] + v[a] * lam
+    return lam
+
+
+@jit_inline
 def accel(model, data, q, qd, tau, qdd):
-    """Joint accelerations and contact force from the KKT system (SPEC section 1).
+    """Joint accelerations and contact force of the planar plant (SPEC section 1).
 
     Parameters
     ----------
@@ -133,62 +218,12 @@ def accel(model, data, q, qd, tau, qdd):
         lambda : N, the contact force along d (> 0: the surface pushes). NaN (and qdd NaN) when
         the KKT matrix is singular.
     """
-    n = q.shape[0]
-    l = model.lengths
-    J = data.J
-    M = data.M
-    nv = data.nv
-    kinematics(l, q, qd, data.r, J, data.jd)
-    dynamics(model.theta, q, qd, model.gravity, M, nv)
-    rdx = 0.0
-    rdy = 0.0
-    for k in range(n):
-        rdx += J[0, k] * qd[k]
-        rdy += J[1, k] * qd[k]
-    Bt = model.Bt
-    fx = Bt[0, 0] * rdx + Bt[0, 1] * rdy
-    fy = Bt[1, 0] * rdx + Bt[1, 1] * rdy
-    B = model.B
-    for a in range(n):
-        s = nv[a]
-        for k in range(n):
-            s += B[a, k] * qd[k]
-        nv[a] = s + J[0, a] * fx + J[1, a] * fy
-    g = data.g
-    H = data.H
-    psi = surface_eval(model.skind, model.spar, data.r, g, H)
-    gx = g[0]
-    gy = g[1]
-    gn = math.hypot(gx, gy)
-    psid = gx * rdx + gy * rdy
-    w = model.baumgarte
-    quad = rdx * (H[0, 0] * rdx + H[0, 1] * rdy) + rdy * (H[1, 0] * rdx + H[1, 1] * rdy)
-    c = -(quad + gx * data.jd[0] + gy * data.jd[1] + 2.0 * w * psid + w * w * psi) / gn
-    dx = gx / gn
-    dy = gy / gn
-    # Schur complement of the KKT system: with M u = tau - n and M v = D^T,
-    # lambda = (c - D u) / (D v) and qdd = u + v lambda
-    u = data.b
-    v = data.Dv
-    D = data.D
-    for a in range(n):
-        Da = dx * J[0, a] + dy * J[1, a]
-        D[a] = Da
-        v[a] = Da
-        u[a] = tau[a] - nv[a]
-    if spd_solve2(M, data.K, n, u, v) != 0:
-        for a in range(n):
-            qdd[a] = math.nan
-        return math.nan
-    du = 0.0
-    dv = 0.0
-    for a in range(n):
-        du += D[a] * u[a]
-        dv += D[a] * v[a]
-    lam = (c - du) / dv
-    for a in range(n):
-        qdd[a] = u[a] + v[a] * lam
-    return lam
+    kinematics(model.lengths, q, qd, data.r, data.J, data.jd)
+    dynamics(model.theta, q, qd, model.gravity, data.M, data.nv)
+    psi = surface_eval(model.skind, model.spar, data.r, data.g, data.H)
+    return contact_accel(data.M, data.nv, data.J, data.jd, model.B, model.Bt, psi, data.g,
+                         data.H, model.baumgarte, qd, tau, qdd, data.K, data.b, data.Dv, data.D,
+                         data.rd)  # fmt: skip
 
 
 @jit
