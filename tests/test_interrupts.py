@@ -41,8 +41,8 @@ HELD = [
 ]
 
 
-def _start(args: list[str]) -> subprocess.Popen:
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+def _start(args: list[str], **extra_env: str) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONUNBUFFERED="1", **extra_env)
     return subprocess.Popen(
         [sys.executable, "-m", "visforce.cli", *args],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True,
@@ -120,22 +120,28 @@ def test_an_interrupt_escaping_the_engine_still_leaves_a_summary(tmp_path, monke
     assert m["status"] == "interrupted" and set(m["files"]) == {"scenario.toml", "summary.json"}
 
 
-@pytest.mark.parametrize("workers, sig", [(1, signal.SIGINT), (2, signal.SIGTERM)])
-def test_sweep_interrupt_writes_the_rows_done_and_stops_the_workers(tmp_path, workers, sig):
-    p = _start(["sweep", *CURVE, "--duration", "0.3", "--runs", "200", "--workers", str(workers),
-                "--out", str(tmp_path), "--no-figures"])  # fmt: skip
+@pytest.mark.parametrize(
+    "workers, sig, batch",
+    [(1, signal.SIGINT, "1"), (2, signal.SIGINT, "1"), (2, signal.SIGTERM, "0")],
+)
+def test_sweep_interrupt_writes_the_rows_done_and_stops_the_workers(tmp_path, workers, sig, batch):
+    """Ctrl-C / SIGTERM on a sweep, on the batched compiled path (threads) and on the process
+    pool (VISFORCE_SWEEP_BATCH=0): the rows done are written, nothing is left running."""
+    p = _start(["sweep", *CURVE, "--duration", "0.3", "--runs", "2000", "--workers", str(workers),
+                "--out", str(tmp_path), "--no-figures"], VISFORCE_SWEEP_BATCH=batch)  # fmt: skip
     _wait_for(p, lambda line: line.startswith("sweep [") and not line.split("] ")[1][0] == "0")
     kids = _children(p.pid)
-    assert len(kids) >= (workers if workers > 1 else 0)
+    assert len(kids) >= (workers if batch == "0" and workers > 1 else 0)
     t0 = time.monotonic()
     p.send_signal(sig)
     p.communicate(timeout=30)
     assert time.monotonic() - t0 < 10  # prompt: the pool does not hang
     assert p.returncode == 130
     meta = json.loads((tmp_path / "sweep.json").read_text())
-    assert meta["status"] == "interrupted" and meta["runs"] == 200
+    assert meta["status"] == "interrupted" and meta["runs"] == 2000
+    assert meta["path"]["kind"] == ("batch" if batch == "1" else "pool")
     rows = _csv_rows(tmp_path / "sweep.csv")
-    assert 0 < meta["runs_done"] == len(rows) < 200
+    assert 0 < meta["runs_done"] == len(rows) < 2000
     assert all(r["status"] == "completed" for r in rows)
     assert [int(r["run"]) for r in rows] == sorted(int(r["run"]) for r in rows)
     time.sleep(0.5)

@@ -285,6 +285,43 @@ def true_parameters(v: Mapping[str, Any], arm: PlanarArm, cam: Camera) -> Truth:
 ENGINES = ("auto", "fast", "readable")
 
 
+def planned_duration(setup: Setup) -> tuple[float, tuple[float, str] | None]:
+    """(the duration to simulate, s; the unreachable finding ``(t, message)`` or None).
+
+    With ``monitors.unreachable = "stop"`` a desired path that leaves the workspace is simulated
+    only up to the first infeasible time (the rest cannot be tracked)."""
+    mode = setup.scenario.get("monitors.unreachable")
+    duration, unreachable = setup.duration, None
+    if mode != "off":
+        unreachable = unreachable_time(setup)
+        if unreachable is not None and mode == "stop":
+            duration = max(unreachable[0], setup.dt)  # simulate up to the first infeasible time
+    return duration, unreachable
+
+
+def judge(log: RunLog, setup: Setup, unreachable: tuple[float, str] | None) -> list[dict]:
+    """The monitors' verdict on a finished log, in place (status and message; a stopped run's
+    log cut at its causal stop), and the warnings, as :func:`run` reports them.
+
+    A Ctrl-C wins (exit 130): what a monitor saw is then a warning. An unreachable path stops
+    a completed run (``monitors.unreachable = "stop"``) or warns; ``task.path_check = "warn"``
+    findings come first."""
+    if log.status == "interrupted":
+        found = sorted(monitors.trips(log, setup).items(), key=lambda kv: kv[1][0])
+        warnings = [{"monitor": name, "t": float(k * setup.dt), "message": why}
+                    for name, (k, why) in found]  # fmt: skip
+    else:
+        warnings = monitors.apply(log, setup)
+    if unreachable is not None:
+        if setup.scenario.get("monitors.unreachable") == "stop" and log.completed:
+            log.status, log.message = "unreachable", unreachable[1]
+        else:
+            warnings.insert(0, {"monitor": "unreachable", "t": unreachable[0],
+                                "message": unreachable[1]})  # fmt: skip
+    warnings[:0] = path_warnings(setup.scenario.values)  # path_check = "warn": x_d off surface
+    return warnings
+
+
 def run(
     scenario: Scenario,
     progress: ProgressCallback | None = None,
@@ -325,12 +362,7 @@ def run(
         setup = build(scenario)
     except SetupFault as fault:  # a run that cannot start: 0 samples, the status says why
         return not_started(scenario, fault)
-    duration = setup.duration
-    unreachable = None
-    if scenario.get("monitors.unreachable") != "off":
-        unreachable = unreachable_time(setup)
-        if unreachable is not None and scenario.get("monitors.unreachable") == "stop":
-            duration = max(unreachable[0], setup.dt)  # simulate up to the first infeasible time
+    duration, unreachable = planned_duration(setup)
     use_fast = engine == "fast"
     if engine == "auto":
         from visforce.fast import supported  # noqa: PLC0415
@@ -354,19 +386,7 @@ def run(
             setup.substeps,
             progress=progress,
         )
-    if log.status == "interrupted":  # Ctrl-C wins (exit 130): what a monitor saw is a warning
-        found = sorted(monitors.trips(log, setup).items(), key=lambda kv: kv[1][0])
-        warnings = [{"monitor": name, "t": float(k * setup.dt), "message": why}
-                    for name, (k, why) in found]  # fmt: skip
-    else:
-        warnings = monitors.apply(log, setup)
-    if unreachable is not None:
-        if scenario.get("monitors.unreachable") == "stop" and log.completed:
-            log.status, log.message = "unreachable", unreachable[1]
-        else:
-            warnings.insert(0, {"monitor": "unreachable", "t": unreachable[0],
-                                "message": unreachable[1]})  # fmt: skip
-    warnings[:0] = path_warnings(scenario.values)  # task.path_check = "warn": x_d off the surface
+    warnings = judge(log, setup, unreachable)
     tr = setup.truth
     log.data["theta_d_true"] = tr.theta_d
     log.data["theta_f_true"] = tr.theta_f

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -28,6 +29,10 @@ __all__ = ["GridAxis", "Vary", "parse_grid", "parse_vary", "plan", "run_sweep", 
 
 #: seconds between two writes of the partial table during a sweep
 STREAM_S = 5.0
+
+#: the environment variable that turns the batched compiled path off ("0") for a process
+#: (benchmarks/bench_sweep.py compares the two paths through it)
+BATCH_ENV = "VISFORCE_SWEEP_BATCH"
 
 
 def _failed(item: dict[str, Any], status: str, message: str) -> dict[str, Any]:
@@ -92,30 +97,38 @@ def _serial(jobs: list, handle: Callable[[dict[str, Any]], None]) -> None:
         handle(_one(job))
 
 
+def feed(pool, fn, jobs, in_flight: int, timeout: float | None = None):
+    """Run ``fn(job)`` for every job on the executor ``pool`` with at most ``in_flight`` pending
+    (memory stays bounded however many jobs), yielding the results as they complete. ``timeout``
+    (s) bounds each wait, so that the caller's thread notices a signal between waits."""
+    from concurrent.futures import FIRST_COMPLETED, wait  # noqa: PLC0415
+
+    it = iter(jobs)
+    pending = set()
+    for job in it:
+        pending.add(pool.submit(fn, job))
+        if len(pending) >= in_flight:
+            break
+    while pending:
+        done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+        for f in done:
+            yield f.result()
+            nxt = next(it, None)
+            if nxt is not None:
+                pending.add(pool.submit(fn, nxt))
+
+
 def _pooled(jobs: list, workers: int, handle: Callable[[dict[str, Any]], None]) -> None:
     """Run the jobs in ``workers`` processes, at most 4 per worker in flight; ``handle`` each
     row as it arrives. On any exit but the normal one (Ctrl-C included) the pending work is
     cancelled and the workers are terminated at once: nothing hangs, nothing is left running."""
-    from concurrent.futures import FIRST_COMPLETED, wait  # noqa: PLC0415
-
     from visforce.cli_support import worker_init  # noqa: PLC0415
 
     pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
     ok = False
     try:
-        it = iter(jobs)
-        pending = set()
-        for job in it:
-            pending.add(pool.submit(_one, job))
-            if len(pending) >= 4 * workers:
-                break
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                handle(f.result())
-                nxt = next(it, None)
-                if nxt is not None:
-                    pending.add(pool.submit(_one, nxt))
+        for row in feed(pool, _one, jobs, 4 * workers):
+            handle(row)
         ok = True
     finally:
         if not ok:
@@ -133,9 +146,10 @@ def _write_table(
     grids: list[GridAxis],
     rows: list[dict[str, Any]],
     status: str,
+    path: dict[str, Any] | None = None,
 ) -> None:
     """sweep.csv and sweep.parquet (the rows done, in run order), then sweep.json (status,
-    counts): each atomically."""
+    counts, ``path``: how the rows were run): each atomically."""
     keys = [g.key for g in grids] + [v.key for v in varies]
     cols = ["run", "seed", *keys, "status", *TABLE_METRICS, "message"]
     write_table(rows, cols, out, "sweep")
@@ -151,6 +165,7 @@ def _write_table(
         "vary": [{"key": v.key, "kind": v.kind, "args": list(v.args)} for v in varies],
         "grid": [{"key": g.key, "values": list(g.values)} for g in grids],
         "status_counts": _counts(rows),
+        "path": path or {},
         "replay": "visforce run scenario.toml --seed SEED --set KEY=VALUE ... (the row's values)",
     }
     atomic_write_text(out / "sweep.json", json.dumps(meta, indent=2) + "\n")
@@ -169,6 +184,7 @@ def run_sweep(
     stream_s: float = STREAM_S,
     grids: list[GridAxis] | None = None,
     scheduler: Any = None,
+    batch: bool | None = None,
 ) -> list[dict[str, Any]]:
     """Run the sweep; write ``sweep.csv``, ``sweep.parquet``, ``sweep.json``, ``scenario.toml``
     and figures.
@@ -187,6 +203,15 @@ def run_sweep(
     (:mod:`visforce.sweep_dask`): a ``distributed.Client``, an address ``tcp://HOST:PORT`` or
     ``"local"`` (a LocalCluster of ``workers`` processes); the rows are the same.
 
+    ``batch`` (default: True unless the environment sets ``VISFORCE_SWEEP_BATCH=0``): without a
+    scheduler, run the rows through the batched compiled path (:mod:`visforce.fast.batch`) in
+    ``workers`` threads (1: one thread, serial) where it applies - the base scenario's
+    setup runs in the compiled loop (not a baseline) - else as before, serial or in a pool of
+    ``workers`` processes. The rows are the same value for value. ``sweep.json`` says which in
+    ``"path"``: ``{"kind": "batch" | "serial" | "pool" | "dask", "workers": ..., "why": the
+    reason the batch did not apply, "rows_batch", "rows_run": rows of the batch path through
+    the compiled loop / through ``experiment.run`` (a row's setup the loop does not cover)}``.
+
     Returns
     -------
     list of dict
@@ -204,8 +229,10 @@ def run_sweep(
     claim("scenario.toml", "sweep.csv", "sweep.parquet", "sweep.json")
     atomic_write_text(out / "scenario.toml", base.to_toml())
 
+    path = _path(base, workers, scheduler, batch)
+
     def write(rows: list[dict[str, Any]], status: str) -> None:
-        _write_table(out, base, total, varies, grids, rows, status)
+        _write_table(out, base, total, varies, grids, rows, status, dict(path))
 
     write([], "running")  # a table from the start
     try:
@@ -233,11 +260,19 @@ def run_sweep(
             write(ordered(), "running")
             last[0] = time.perf_counter()
 
+    def handle_path(row: dict[str, Any], how: str) -> None:
+        handle(row)
+        path[_ROWS[how]] += 1
+
     try:
         if scheduler is not None:
             from visforce.sweep_dask import run_on  # noqa: PLC0415
 
             run_on(jobs, scheduler, workers, handle, _one, _failed)
+        elif path["kind"] == "batch":
+            from visforce.fast.batch import run_rows  # noqa: PLC0415
+
+            run_rows(jobs, path["workers"], handle_path, _failed)
         elif workers <= 1:
             _serial(jobs, handle)
         else:
@@ -253,6 +288,33 @@ def run_sweep(
         claim("figures/*.png")
         save_sweep_figures(rows, [g.key for g in grids] + [v.key for v in varies], out / "figures")
     return rows
+
+
+#: sweep.json's counters of the rows each path of the batch took (visforce.fast.batch)
+_ROWS = {"batch": "rows_batch", "run": "rows_run"}
+
+
+def _path(base: Scenario, workers: int, scheduler: Any, batch: bool | None) -> dict[str, Any]:
+    """How the rows run (sweep.json's ``"path"``): on a scheduler (``"dask"``), in the batch
+    path (``"batch"``, ``workers`` threads) where it applies
+    and is not turned off, else ``"serial"`` or ``"pool"`` with the reason (``"why"``)."""
+    from visforce.fast import batch as _batch  # noqa: PLC0415
+
+    if scheduler is not None:
+        return {"kind": "dask", "workers": workers}
+    if batch is None:
+        batch = os.environ.get(BATCH_ENV, "1") != "0"
+    why = f"turned off (batch=False or {BATCH_ENV}=0)" if not batch else None
+    if why is None:
+        try:
+            why = _batch.applies(base)
+        except Exception as exc:  # noqa: BLE001 (the rows will say what fails)
+            why = f"the base scenario's setup raised {type(exc).__name__}"
+    if why is None:
+        return {"kind": "batch", "workers": max(1, workers), "workers_are": "threads",
+                "rows_batch": 0, "rows_run": 0}  # fmt: skip
+    kind = "pool" if workers > 1 else "serial"
+    return {"kind": kind, "workers": workers, "why": f"batch path not used: {why}"}
 
 
 def _counts(rows: list[dict[str, Any]]) -> dict[str, int]:

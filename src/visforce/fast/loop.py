@@ -7,6 +7,11 @@ outlive the call. So a run split into chunks of any size is bit-identical to one
 samples (``tests/test_engine_chunks.py`` checks chunks of 1, 7 and the default). Between chunks
 :func:`simulate_fast` reports progress and lets a ``KeyboardInterrupt`` (Ctrl-C) end the run with
 status ``"interrupted"`` and the rows done, as :func:`visforce.simulate.simulate` does.
+
+:func:`simulate_fast` is :func:`prepare` (the inputs, noise and log arrays, in Python),
+:func:`advance` (the compiled chunks) and :func:`finish` (the RunLog); the batch path of a sweep
+(:mod:`visforce.fast.batch`) calls the same three, with reused log arrays and only the columns
+its summary reads, so both run the one loop body.
 """
 
 from __future__ import annotations
@@ -131,6 +136,138 @@ _ORDER = (
 )  # fmt: skip
 
 
+class Prepared:
+    """A run ready for the compiled loop: its inputs, its log arrays and its progress.
+
+    Made by :func:`prepare`; advanced by :func:`advance`; turned into a RunLog by :func:`finish`.
+    ``kst`` (2,) int64 holds (rows logged, loop code), written by the compiled loop.
+    """
+
+    __slots__ = ("args", "N", "step", "dt", "duration", "t", "ref_x", "ref_v", "ref_l", "out",
+                 "kept", "kst", "q")  # fmt: skip
+
+
+def prepare(setup, duration: float | None = None, chunk: int | None = None,
+            columns=None, buffers: dict | None = None) -> Prepared:  # fmt: skip
+    """Everything the compiled loop needs for one run of ``setup`` (Python, before the loop).
+
+    Parameters as :func:`simulate_fast`, and
+
+    columns : sequence of str, optional
+        The :data:`LogArrays` fields :func:`finish` puts in the log (default all; the loop
+        writes every column either way, so the kept ones are bit-identical whatever is kept).
+    buffers : dict, optional
+        A cache of log arrays to reuse, keyed by shape (a thread's own, run after run): the
+        rows are written before they are read, so a reused array needs no filling. A log made
+        with it is only valid until the next run that uses the same ``buffers``.
+    """
+    why = supported(setup)
+    if why:
+        raise ValueError(why)
+    p = Prepared()
+    p.dt = dt = setup.dt
+    p.duration = setup.duration if duration is None else duration
+    N = p.N = int(round(p.duration / dt))
+    step = max(1, min(CHUNK_MAX, int(round(CHUNK_S / dt)))) if chunk is None else int(chunk)
+    if step < 1:
+        raise ValueError(f"chunk must be >= 1 sample, got {chunk}")
+    if N < 1:  # as the readable loop
+        raise ValueError("duration must cover at least one control period")
+    p.step = step
+    c = setup.controller
+    setup.reset()  # as the Python engine: a rerun of the setup is the same run
+    sens = setup.sensors
+    p.t = t = np.arange(N) * dt
+    p.ref_x, p.ref_v, ref_a = setup.reference.path.samples(t)
+    p.ref_l = setup.reference.force.samples(t)
+    img, fn = draw_noise(sens, N)
+    n = setup.plant.n
+    pm, pd = _plant.make_plant(setup.plant)
+    sm, sd = make_sensors(sens)
+    lm, ld = c.model, c.data
+    widths = {"q": n, "qd": n, "x": 2, "x_meas": 2, "xdot": 2, "xdot_meas": 2, "lam": None,
+              "lam_meas": None, "tau": n, "dF": None, "s": n, "R_angle": None, "psi_dist": None,
+              "theta_d_hat": ld.th_d.size, "theta_f_hat": n, "theta_md_hat": ld.th_md.size,
+              "theta_ki_hat": ld.th_ki.size}  # fmt: skip
+    p.kept = tuple(LogArrays._fields if columns is None else columns)
+    shapes = {k: (N,) if w is None else (N, w) for k, w in widths.items()}
+    if buffers is None:
+        p.out = LogArrays(**{k: np.full(sh, np.nan) for k, sh in shapes.items()})
+    else:
+        key = tuple(shapes.values())
+        if key not in buffers:
+            buffers.clear()  # one shape at a time: a sweep's runs mostly share it
+            buffers[key] = LogArrays(**{k: np.empty(sh) for k, sh in shapes.items()})
+        p.out = buffers[key]
+    p.q = q = np.array(setup.q0, dtype=float)
+    qd = np.array(setup.qd0, dtype=float)
+    z = np.zeros
+    w = LoopData(z(n), z(2), z((2, 2)), z((2, n)), z(2), z(2), z(2), z(2), z(2), z((2, 2)), z(2))
+    p.kst = np.zeros(2, dtype=np.int64)
+    cam = setup.camera.params
+    p.args = (p.kst, dt, int(setup.substeps), pm, pd, cam, sm, sd, lm, ld, img, fn, p.ref_x,
+              p.ref_v, ref_a, p.ref_l, q, qd, w, p.out)  # fmt: skip
+    return p
+
+
+def advance(p: Prepared, progress=None, stop=None) -> bool:
+    """Run ``p``'s loop in chunks to its end, a loop stop, or ``stop()`` returning True.
+
+    ``progress(t, duration)`` is called between chunks. Returns True when the run ended by
+    itself (completed or stopped by the loop), False when ``stop()`` ended it. A
+    ``KeyboardInterrupt`` raised between chunks propagates (``p.kst`` holds the rows done).
+    """
+    kst, N, step = p.kst, p.N, p.step
+    while kst[0] < N and kst[1] == 0:
+        if stop is not None and stop():
+            return False
+        k0 = int(kst[0])
+        _loop(k0, min(N, k0 + step), *p.args)
+        if progress is not None and kst[0] < N and kst[1] == 0:
+            progress(float(kst[0]) * p.dt, p.duration)
+    return True
+
+
+def finish(p: Prepared, setup, status: str | None = None, message: str | None = None):
+    """The RunLog of a prepared run after :func:`advance` (``status`` given: it overrides the
+    loop's, e.g. ``"interrupted"``); only the kept columns are in it."""
+    from visforce.runlog import RunLog  # noqa: PLC0415
+
+    k_done, code = int(p.kst[0]), int(p.kst[1])
+    dt = p.dt
+    if status is None:
+        status = STATUS[code]
+        message = ""
+        if code == 1:
+            message = f"t = {(k_done - 1) * dt:.4f} s: non-finite torque or contact force"
+        elif code == 2:
+            message = f"t = {k_done * dt:.4f} s: non-finite joint state"
+        elif code == 4:  # the Python loop's message
+            message = (
+                f"t = {k_done * dt:.4f} s: the controller's inverse of J_hat or J_m_hat failed "
+                "(J_hat or J_m_hat J_hat^+ is singular)"
+            )
+        elif code == 3:  # the readable loop's message: Camera.project's, at q_k
+            r = setup.plant.arm.forward_kinematics(p.q)
+            message = (
+                f"t = {k_done * dt:.4f} s: point ({r[0]:.4g}, {r[1]:.4g}) m is behind the camera"
+            )
+    data = {"t": p.t[:k_done], "x_d": p.ref_x[:k_done], "xdot_d": p.ref_v[:k_done],
+            "lam_d": p.ref_l[:k_done]}  # fmt: skip
+    for key in p.kept:
+        data[key] = getattr(p.out, key)[:k_done]
+    data = {k: data[k] for k in _ORDER if k in data}
+    meta = {"dt": dt, "substeps": setup.substeps, "engine": "fast"}
+    return RunLog(data, status=status, message=message or "", meta=meta)
+
+
+_ORDER = (
+    "t", "q", "qd", "x", "x_meas", "xdot", "xdot_meas", "x_d", "xdot_d", "lam", "lam_meas",
+    "lam_d", "tau", "dF", "s", "R_angle", "psi_dist", "theta_d_hat", "theta_f_hat",
+    "theta_md_hat", "theta_ki_hat",
+)  # fmt: skip
+
+
 def simulate_fast(setup, duration: float | None = None, progress=None, chunk: int | None = None):
     """Run a built setup through the compiled loop; returns a RunLog like :func:`simulate`.
 
@@ -159,80 +296,16 @@ def simulate_fast(setup, duration: float | None = None, progress=None, chunk: in
         When :func:`supported` says the setup is not covered, ``chunk < 1``, or the duration
         is shorter than half a control period (as :func:`visforce.simulate.simulate`).
     """
-    from visforce.runlog import RunLog  # noqa: PLC0415
-
-    why = supported(setup)
-    if why:
-        raise ValueError(why)
-    dt = setup.dt
-    duration = setup.duration if duration is None else duration
-    N = int(round(duration / dt))
-    step = max(1, min(CHUNK_MAX, int(round(CHUNK_S / dt)))) if chunk is None else int(chunk)
-    if step < 1:
-        raise ValueError(f"chunk must be >= 1 sample, got {chunk}")
-    if N < 1:  # as the readable loop
-        raise ValueError("duration must cover at least one control period")
-    c = setup.controller
-    setup.reset()  # as the Python engine: a rerun of the setup is the same run
-    sens = setup.sensors
-    t = np.arange(N) * dt
-    ref_x, ref_v, ref_a = setup.reference.path.samples(t)
-    ref_l = setup.reference.force.samples(t)
-    img, fn = draw_noise(sens, N)
-    n = setup.plant.n
-    pm, pd = _plant.make_plant(setup.plant)
-    sm, sd = make_sensors(sens)
-    lm, ld = c.model, c.data
-    widths = {"q": n, "qd": n, "x": 2, "x_meas": 2, "xdot": 2, "xdot_meas": 2, "lam": None,
-              "lam_meas": None, "tau": n, "dF": None, "s": n, "R_angle": None, "psi_dist": None,
-              "theta_d_hat": ld.th_d.size, "theta_f_hat": n, "theta_md_hat": ld.th_md.size,
-              "theta_ki_hat": ld.th_ki.size}  # fmt: skip
-    out = LogArrays(**{k: np.full(N if w is None else (N, w), np.nan) for k, w in widths.items()})
-    q = np.array(setup.q0, dtype=float)
-    qd = np.array(setup.qd0, dtype=float)
-    z = np.zeros
-    w = LoopData(z(n), z(2), z((2, 2)), z((2, n)), z(2), z(2), z(2), z(2), z(2), z((2, 2)), z(2))
-    kst = np.zeros(2, dtype=np.int64)  # rows logged, loop code: written by the compiled loop
-    cam = setup.camera.params
-    args = (kst, dt, int(setup.substeps), pm, pd, cam, sm, sd, lm, ld, img, fn, ref_x, ref_v,
-            ref_a, ref_l, q, qd, w, out)  # fmt: skip
+    p = prepare(setup, duration, chunk)
     status = message = None
     try:
-        while kst[0] < N and kst[1] == 0:
-            k0 = int(kst[0])
-            _loop(k0, min(N, k0 + step), *args)
-            if progress is not None and kst[0] < N and kst[1] == 0:
-                progress(float(kst[0]) * dt, duration)
+        advance(p, progress)
     except KeyboardInterrupt:  # Ctrl-C: keep the rows done (kst is set before each return)
         status = "interrupted"
-        message = f"t = {int(kst[0]) * dt:.4f} s: interrupted (Ctrl-C)"
-    k_done, code = int(kst[0]), int(kst[1])  # the controller ends in the loop's state (ld)
-    if status is None:
-        status = STATUS[code]
-        message = ""
-        if code == 1:
-            message = f"t = {(k_done - 1) * dt:.4f} s: non-finite torque or contact force"
-        elif code == 2:
-            message = f"t = {k_done * dt:.4f} s: non-finite joint state"
-        elif code == 4:  # the Python loop's message
-            message = (
-                f"t = {k_done * dt:.4f} s: the controller's inverse of J_hat or J_m_hat failed "
-                "(J_hat or J_m_hat J_hat^+ is singular)"
-            )
-        elif code == 3:  # the readable loop's message: Camera.project's, at q_k
-            r = setup.plant.arm.forward_kinematics(q)
-            message = (
-                f"t = {k_done * dt:.4f} s: point ({r[0]:.4g}, {r[1]:.4g}) m is behind the camera"
-            )
+        message = f"t = {int(p.kst[0]) * p.dt:.4f} s: interrupted (Ctrl-C)"
     if progress is not None:
         try:
-            progress(k_done * dt, duration)
+            progress(int(p.kst[0]) * p.dt, p.duration)
         except KeyboardInterrupt:  # a second Ctrl-C while reporting: the log is already whole
             pass
-    data = {"t": t[:k_done], "x_d": ref_x[:k_done], "xdot_d": ref_v[:k_done],
-            "lam_d": ref_l[:k_done]}  # fmt: skip
-    for key, arr in out._asdict().items():
-        data[key] = arr[:k_done]
-    data = {k: data[k] for k in _ORDER}
-    meta = {"dt": dt, "substeps": setup.substeps, "engine": "fast"}
-    return RunLog(data, status=status, message=message, meta=meta)
+    return finish(p, setup, status, message)
