@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from visforce.control.base import Measurement, Reference
 from visforce.core import law as _law
+from visforce.core.jit import entry
 from visforce.estimators.kinematics import (
     CameraImageJacobian,
     PlanarImageKinematics,
@@ -194,6 +195,9 @@ class Cheah2010Controller:
         self.model = law_model(self)
         self.data = _law.new_data(self.model)
         self._tau = np.zeros(n)
+        z2, zn = np.zeros(2), np.zeros(n)
+        self._call = entry(_law.law_step, (self.model, self.data, zn, zn, z2, z2, 0.0, z2, z2,
+                                           z2, 0.0, zn))  # fmt: skip
 
     def reset(self) -> None:
         """Back to the initial estimates, ``dF = 0`` and no history."""
@@ -259,7 +263,7 @@ class Cheah2010Controller:
             When ``J_hat J_hat^T + mu^2 I`` or ``J_m_hat J_hat^+`` is exactly singular.
         """
         tau = self._tau
-        code = _law.law_step(
+        code = self._call(
             self.model, self.data, _vec(meas.q), _vec(meas.qd), _vec(meas.x), _vec(meas.xdot),
             float(meas.lam), _vec(ref.x_d), _vec(ref.xd_d), _vec(ref.xdd_d), float(ref.lam_d),
             tau,

@@ -22,3 +22,19 @@ jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 #: the same, inlined into its callers at compile time (small helpers on the hot path)
 jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
+
+
+def entry(kernel, args: tuple):
+    """The compiled entry point of ``kernel`` for exactly the types of ``args``.
+
+    Calling it skips the dispatcher's type resolution, which for the model and data namedtuples
+    costs microseconds a call (~2.5 us for the plant's, ~6 us for the law's, measured on the
+    2-core development machine); the caller guarantees the argument types never change (the
+    public one-call objects :class:`~visforce.fast.FastController` and
+    :class:`~visforce.core.plant.FastPlant` hold their arrays). Under ``NUMBA_DISABLE_JIT=1`` the
+    kernel is a plain function and is returned as it is.
+    """
+    compile_ = getattr(kernel, "compile", None)
+    if compile_ is None:
+        return kernel
+    return compile_(tuple(nb.typeof(a) for a in args))

@@ -1,10 +1,11 @@
 """Small dense linear algebra for the compiled core: a copy, a 2x2 inverse, an SPD solve.
 
 The hot path of the core needs only tiny systems - the plant's mass matrix (n x n, positive
-definite: :func:`spd_solve2` for the KKT system's Schur complement) and the law's 2 x 2 Gram
-matrix and ``Jmh Jh^+`` (:func:`inv2`) - so these are plain loops that run identically compiled
-and under ``NUMBA_DISABLE_JIT=1``; none uses :mod:`numpy.linalg` and none allocates (the core
-is compiled without Numba's reference-counted runtime, see :mod:`visforce.core.jit`).
+definite: :func:`chol_factor` and :func:`chol_solve` for the KKT system's Schur complement)
+and the law's 2 x 2 Gram matrix and ``Jmh Jh^+`` (:func:`inv2`) - so these are plain loops that
+run identically compiled and under ``NUMBA_DISABLE_JIT=1``; none uses :mod:`numpy.linalg` and
+none allocates (the core is compiled without Numba's reference-counted runtime, see
+:mod:`visforce.core.jit`).
 """
 
 from __future__ import annotations
@@ -23,24 +24,9 @@ def copyto(dst, src):
 
 
 @jit_inline
-def spd_solve2(M, L, n, x, y):
-    """Solve ``M u = x`` and ``M v = y`` in place (x becomes u, y becomes v) for a symmetric
-    positive definite ``M[:n, :n]``, by its Cholesky factor ``M = L L^T``.
-
-    Parameters
-    ----------
-    M : (>= n, >= n) float64, read only (its lower triangle is used)
-    L : (>= n, >= n) float64, work (its lower triangle receives the factor)
-    n : int
-    x, y : (>= n,) float64, in/out
-
-    Returns
-    -------
-    int
-        0, or 1 when M is not numerically positive definite (a pivot <= 0 or not finite); x and
-        y are then garbage. The plant's KKT solve uses it for the Schur complement of the mass
-        matrix, which is positive definite for every physical arm.
-    """
+def chol_factor(M, L, n):
+    """The Cholesky factor ``M[:n, :n] = L L^T`` into the lower triangle of ``L`` (M is read
+    only); 0, or 1 when M is not numerically positive definite (a pivot <= 0 or not finite)."""
     for j in range(n):
         s = M[j, j]
         for k in range(j):
@@ -54,22 +40,39 @@ def spd_solve2(M, L, n, x, y):
             for k in range(j):
                 t -= L[i, k] * L[j, k]
             L[i, j] = t / d
+    return 0
+
+
+@jit_inline
+def chol_solve(L, n, x):
+    """Solve ``L L^T u = x`` in place (x becomes u) with the factor of :func:`chol_factor`."""
     for i in range(n):  # L z = x
-        sx = x[i]
-        sy = y[i]
+        s = x[i]
         for k in range(i):
-            sx -= L[i, k] * x[k]
-            sy -= L[i, k] * y[k]
-        x[i] = sx / L[i, i]
-        y[i] = sy / L[i, i]
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
     for i in range(n - 1, -1, -1):  # L^T u = z
-        sx = x[i]
-        sy = y[i]
+        s = x[i]
         for k in range(i + 1, n):
-            sx -= L[k, i] * x[k]
-            sy -= L[k, i] * y[k]
-        x[i] = sx / L[i, i]
-        y[i] = sy / L[i, i]
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+
+
+@jit_inline
+def spd_solve2(M, L, n, x, y):
+    """Solve ``M u = x`` and ``M v = y`` in place (x becomes u, y becomes v) for a symmetric
+    positive definite ``M[:n, :n]`` through its Cholesky factor (:func:`chol_factor` into the work
+    array ``L``, then :func:`chol_solve` twice).
+
+    Returns
+    -------
+    int
+        0, or 1 when M is not numerically positive definite; x and y are then unchanged.
+    """
+    if chol_factor(M, L, n) != 0:
+        return 1
+    chol_solve(L, n, x)
+    chol_solve(L, n, y)
     return 0
 
 

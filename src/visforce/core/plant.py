@@ -12,7 +12,7 @@ arm's true dynamic parameters; B (n, n) and B_t (2, 2) are the plant's full fric
 
 The (n + 1) system is solved by its Schur complement: with ``M u = tau - n`` and ``M v = D^T``
 (one Cholesky factorisation of the positive definite mass matrix, two right-hand sides,
-:func:`visforce.core.linalg.spd_solve2`), ``lambda = (c - D u) / (D v)`` and
+:func:`visforce.core.linalg.chol_factor`), ``lambda = (c - D u) / (D v)`` and
 ``qdd = u + v lambda``. It is ~3x cheaper than pivoted elimination of the whole (n + 1) system at
 n = 2, and the tests hold it to a NumPy solve of the full system at random states. A mass matrix
 that is not positive definite gives NaN (qdd and lambda), and ``D v = 0`` (a contact normal
@@ -28,11 +28,10 @@ import dataclasses
 import math
 from collections import namedtuple
 
-import numba
 import numpy as np
 
-from visforce.core.jit import jit, jit_inline
-from visforce.core.linalg import spd_solve2
+from visforce.core.jit import entry, jit, jit_inline
+from visforce.core.linalg import chol_factor, chol_solve
 from visforce.core.planar import dynamics, kinematics, true_theta_d
 from visforce.core.surface import surface_eval
 
@@ -45,7 +44,7 @@ PlantModel = namedtuple(
 #: preallocated work arrays of :func:`accel` and :func:`step` (see :func:`make_data`): r (2,),
 #: J (2, n), jd (2,) = Jdot qd, g (2,), H (2, 2) of Psi, M (n, n), nv (n,) = n(q, qd),
 #: K (n+1, n+1) the Cholesky factor, b (n+1,) = u, D (n,) = d^T J_m, Dv (n,) = v of the Schur
-#: complement, rd (2,) the tool velocity; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
+#: complement, rd (2,) the tool velocity, fr (2,) B_t rd; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
 PlantData = namedtuple(
     "PlantData",
     [
@@ -61,6 +60,8 @@ PlantData = namedtuple(
         "D",
         "Dv",
         "rd",
+        "fr",
+        "cd",
         "qs",
         "v2",
         "v3",
@@ -79,7 +80,7 @@ def make_data(model: PlantModel) -> PlantData:
     e = np.empty
     return PlantData(
         e(2), e((2, n)), e(2), e(2), e((2, 2)), e((n, n)), e(n), e((n + 1, n + 1)), e(n + 1),
-        e(n), e(n), e(2), *(e(n) for _ in range(8)),
+        e(n), e(n), e(2), e(2), e(2), *(e(n) for _ in range(8)),
     )  # fmt: skip
 
 
@@ -115,14 +116,16 @@ def make_plant(plant) -> tuple[PlantModel, PlantData]:
 
 
 @jit_inline
-def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, rd):
-    """The KKT solve of SPEC section 1 for any arm and task dimension m: the one home of the
-    constrained dynamics (the planar plant below and the spatial plant of
-    :mod:`visforce.spatial.plant` both call it).
+def contact_prepare(M, nv, J, jd, B, Bt, psi, g, H, w, qd, L, v, D, rd, fr, cd):
+    """The torque-independent half of the KKT solve of SPEC section 1, for any arm and task
+    dimension m: with :func:`contact_solve`, the one home of the constrained dynamics (the planar
+    plant below and the spatial plant of :mod:`visforce.spatial.plant` both call them).
 
     ``[[M, -D^T], [D, 0]] [qdd; lambda] = [tau - n; c]`` with ``n = nv + B qd + J^T B_t J qd``,
-    ``D = d^T J``, ``d = g / |g|`` and ``c = -(rd^T H rd + g^T jd + 2 w Psidot + w^2 Psi) / |g|``,
-    solved by its Schur complement through the Cholesky factor of M.
+    ``D = d^T J``, ``d = g / |g|`` and ``c = -(rd^T H rd + g^T jd + 2 w Psidot + w^2 Psi) / |g|``
+    is solved by its Schur complement: this half factors ``M = L L^T`` and forms ``v = M^-1 D^T``,
+    ``cd = (c, D v)``; :func:`contact_solve` then gives ``lambda = (c - D u) / (D v)`` and
+    ``qdd = u + v lambda`` with ``u = M^-1 (tau - n)`` for any torque at the same state.
 
     Parameters
     ----------
@@ -132,15 +135,14 @@ def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, r
     B : (n, n) N m s/rad joint friction; Bt : (m, m) N s/m contact friction
     psi : float, Psi at the tool; g : (m,) its gradient; H : (m, m) its Hessian
     w : float, 1/s, the Baumgarte rate
-    qd, tau : (n,) the joint velocity and the held torque
-    qdd : (n,) out
-    L : (>= n, >= n), u, v, D : (>= n,), rd : (m,) work arrays
+    qd : (n,) rad/s
+    L : (>= n, >= n), v, D : (>= n,), rd, fr : (m,), cd : (2,) out (work for contact_solve)
 
     Returns
     -------
-    float
-        lambda : N along d (> 0: the surface pushes); NaN (qdd NaN) when M is not positive
-        definite.
+    int
+        0, or 1 when M is not numerically positive definite (``cd`` is then NaN, so that
+        :func:`contact_solve` gives NaN).
     """
     m = J.shape[0]
     n = qd.shape[0]
@@ -149,15 +151,17 @@ def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, r
         for k in range(n):
             acc += J[i, k] * qd[k]
         rd[i] = acc
+    for i in range(m):  # the contact friction force B_t rd
+        f = 0.0
+        for j in range(m):
+            f += Bt[i, j] * rd[j]
+        fr[i] = f
     for a in range(n):
         s = nv[a]
         for k in range(n):
             s += B[a, k] * qd[k]
         for i in range(m):
-            f = 0.0
-            for j in range(m):
-                f += Bt[i, j] * rd[j]
-            s += J[i, a] * f
+            s += J[i, a] * fr[i]
         nv[a] = s
     gn2 = 0.0
     psid = 0.0
@@ -172,9 +176,6 @@ def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, r
             hr += H[i, j] * rd[j]
         quad += rd[i] * hr
     gn = math.sqrt(gn2)
-    c = -(quad + gjd + 2.0 * w * psid + w * w * psi) / gn
-    # Schur complement: with M u = tau - n and M v = D^T, lambda = (c - D u) / (D v),
-    # qdd = u + v lambda
     for a in range(n):
         Da = 0.0
         for i in range(m):
@@ -182,20 +183,60 @@ def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, r
         Da /= gn
         D[a] = Da
         v[a] = Da
-        u[a] = tau[a] - nv[a]
-    if spd_solve2(M, L, n, u, v) != 0:
-        for a in range(n):
-            qdd[a] = math.nan
-        return math.nan
-    du = 0.0
+    if chol_factor(M, L, n) != 0:
+        cd[0] = math.nan
+        cd[1] = math.nan
+        return 1
+    chol_solve(L, n, v)
     dv = 0.0
     for a in range(n):
-        du += D[a] * u[a]
         dv += D[a] * v[a]
-    lam = (c - du) / dv
+    cd[0] = -(quad + gjd + 2.0 * w * psid + w * w * psi) / gn
+    cd[1] = dv
+    return 0
+
+
+@jit_inline
+def contact_solve(L, nv, D, v, cd, tau, qdd, u):
+    """lambda : N (> 0: the surface pushes) and qdd (n,) out under the torque tau (n,) N m, at the
+    state :func:`contact_prepare` prepared (``u`` (>= n,) work). NaN when it failed."""
+    n = qdd.shape[0]
+    for a in range(n):
+        u[a] = tau[a] - nv[a]
+    chol_solve(L, n, u)
+    du = 0.0
+    for a in range(n):
+        du += D[a] * u[a]
+    lam = (cd[0] - du) / cd[1]
     for a in range(n):
         qdd[a] = u[a] + v[a] * lam
     return lam
+
+
+@jit_inline
+def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, rd, fr, cd):
+    """:func:`contact_prepare` then :func:`contact_solve`: qdd (n,) out and lambda : N."""
+    contact_prepare(M, nv, J, jd, B, Bt, psi, g, H, w, qd, L, v, D, rd, fr, cd)
+    return contact_solve(L, nv, D, v, cd, tau, qdd, u)
+
+
+@jit_inline
+def prepare(model, data, q, qd):
+    """The torque-independent half of the planar plant's KKT solve at (q, qd) into ``data``
+    (kinematics, dynamics, the surface, :func:`contact_prepare`); :func:`solve` finishes it
+    for a torque. Returns 0, or 1 when the mass matrix is not positive definite."""
+    kinematics(model.lengths, q, qd, data.r, data.J, data.jd)
+    dynamics(model.theta, q, qd, model.gravity, data.M, data.nv)
+    psi = surface_eval(model.skind, model.spar, data.r, data.g, data.H)
+    return contact_prepare(data.M, data.nv, data.J, data.jd, model.B, model.Bt, psi, data.g,
+                           data.H, model.baumgarte, qd, data.K, data.Dv, data.D, data.rd,
+                           data.fr, data.cd)  # fmt: skip
+
+
+@jit_inline
+def solve(model, data, tau, qdd):
+    """lambda : N and qdd (n,) out under tau (n,) N m at the state :func:`prepare` prepared."""
+    return contact_solve(data.K, data.nv, data.D, data.Dv, data.cd, tau, qdd, data.b)
 
 
 @jit_inline
@@ -216,14 +257,10 @@ def accel(model, data, q, qd, tau, qdd):
     -------
     float
         lambda : N, the contact force along d (> 0: the surface pushes). NaN (and qdd NaN) when
-        the KKT matrix is singular.
+        the mass matrix is not positive definite.
     """
-    kinematics(model.lengths, q, qd, data.r, data.J, data.jd)
-    dynamics(model.theta, q, qd, model.gravity, data.M, data.nv)
-    psi = surface_eval(model.skind, model.spar, data.r, data.g, data.H)
-    return contact_accel(data.M, data.nv, data.J, data.jd, model.B, model.Bt, psi, data.g,
-                         data.H, model.baumgarte, qd, tau, qdd, data.K, data.b, data.Dv, data.D,
-                         data.rd)  # fmt: skip
+    prepare(model, data, q, qd)
+    return solve(model, data, tau, qdd)
 
 
 @jit
@@ -235,12 +272,13 @@ def contact_force(model, data, q, qd, tau):
     return accel(model, data, q, qd, tau, data.a4)
 
 
-@jit
-def step(model, data, q, qd, tau, dt, substeps):
+@jit_inline
+def _rk4(model, data, q, qd, tau, dt, substeps, prepared):
     """Advance (q, qd) in place by dt seconds under the held torque tau.
 
-    Classical RK4, ``substeps`` steps of ``dt / substeps`` (the stages of
-    ``ConstrainedPlant.step`` before the compiled core, in the same order).
+    Classical RK4, ``substeps`` steps of ``dt / substeps``. With ``prepared`` the caller has
+    run :func:`prepare` at (q, qd) (for the contact force under the previous torque) and the
+    first stage reuses it (the same numbers, one KKT factorisation fewer a period).
 
     Parameters
     ----------
@@ -264,8 +302,11 @@ def step(model, data, q, qd, tau, dt, substeps):
     a2 = data.a2
     a3 = data.a3
     a4 = data.a4
-    for _ in range(substeps):
-        accel(model, data, q, qd, tau, a1)
+    for sub in range(substeps):
+        if prepared and sub == 0:  # the first stage's state is the one prepare() saw
+            solve(model, data, tau, a1)
+        else:
+            accel(model, data, q, qd, tau, a1)
         for i in range(n):
             qs[i] = q[i] + hh * qd[i]
             v2[i] = qd[i] + hh * a1[i]
@@ -284,25 +325,25 @@ def step(model, data, q, qd, tau, dt, substeps):
 
 
 @jit
+def step(model, data, q, qd, tau, dt, substeps):
+    """Advance (q, qd) in place by dt seconds under the held torque tau (RK4, ``substeps`` steps
+    of ``dt / substeps``; q (n,) rad, qd (n,) rad/s in/out, tau (n,) N m, dt s)."""
+    _rk4(model, data, q, qd, tau, dt, substeps, False)
+
+
+@jit
+def step_prepared(model, data, q, qd, tau, dt, substeps):
+    """:func:`step` after :func:`prepare` at (q, qd): the compiled loop's period (the contact
+    force under the previous torque came from the same preparation)."""
+    _rk4(model, data, q, qd, tau, dt, substeps, True)
+
+
+@jit
 def step_force(model, data, q, qd, tau, dt, substeps, qdd):
     """:func:`step`, then the accelerations ``qdd`` (out) and the returned contact force lambda : N
     at the new state under the same torque: one period of :class:`FastPlant` in one call."""
     step(model, data, q, qd, tau, dt, substeps)
     return accel(model, data, q, qd, tau, qdd)
-
-
-def _entry(kernel, args: tuple):
-    """The compiled entry point of ``kernel`` for exactly the types of ``args``.
-
-    Calling it skips the dispatcher's type resolution, which for the model and data namedtuples
-    costs ~2.5 us a call (measured on the 2-core development machine), a third of the step's time;
-    the caller guarantees the argument types never change. Under ``NUMBA_DISABLE_JIT=1`` the
-    kernel is a plain function and is returned as it is.
-    """
-    compile_ = getattr(kernel, "compile", None)
-    if compile_ is None:
-        return kernel
-    return compile_(tuple(numba.typeof(a) for a in args))
 
 
 class FastPlant:
@@ -349,7 +390,7 @@ class FastPlant:
         self.qd = np.empty(self.n)
         self.qdd = np.empty(self.n)
         self._tau = np.zeros(self.n)
-        self._call = _entry(
+        self._call = entry(
             step_force,
             (self.model, self.data, self.q, self.qd, self._tau, self.dt, self.substeps, self.qdd),
         )

@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.core import law as _law
+from visforce.core.jit import entry
 from visforce.fast.params import controller_unsupported
 
 Array = NDArray[np.float64]
@@ -32,6 +33,10 @@ class FastController:
         self.model = controller.model
         self.data = _law.new_data(self.model)
         self.n = self.model.n
+        z2 = np.zeros(2)
+        zn = np.zeros(self.n)
+        self._call = entry(_law.law_step, (self.model, self.data, zn, zn, z2, z2, 0.0, z2, z2, z2,
+                                           0.0, zn))  # fmt: skip
 
     # the state, as the controller's attributes
     theta_ki = property(lambda self: self.data.th_ki, doc="(p_ki,) image-kinematic estimates")
@@ -49,11 +54,10 @@ class FastController:
         _law.law_reset(self.model, self.data)
 
     def step_into(self, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau) -> int:
-        """One sample into ``tau`` (n,) N m (float64 contiguous arrays in); returns
-        :data:`visforce.core.law.OK` or :data:`~visforce.core.law.SINGULAR`."""
-        return _law.law_step(
-            self.model, self.data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau
-        )
+        """One sample into ``tau`` (n,) N m; returns :data:`visforce.core.law.OK` or
+        :data:`~visforce.core.law.SINGULAR`. The arrays must be float64 and C-contiguous and
+        ``lam``, ``lam_d`` floats (the compiled entry point takes exactly those types)."""
+        return self._call(self.model, self.data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau)
 
     def step(self, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d) -> Array:
         """tau : (n,) N m for one sample (arguments as in Measurement and Reference).
@@ -64,7 +68,12 @@ class FastController:
             When J_hat or J_m_hat J_hat^+ is singular.
         """
         tau = np.empty(self.n)
-        if _law.law_step(self.model, self.data, q, qd, x, xdot, float(lam), x_d, xd_d, xdd_d,
-                         float(lam_d), tau) != _law.OK:  # fmt: skip
+        if self._call(self.model, self.data, _v(q), _v(qd), _v(x), _v(xdot), float(lam), _v(x_d),
+                      _v(xd_d), _v(xdd_d), float(lam_d), tau) != _law.OK:  # fmt: skip
             raise np.linalg.LinAlgError("J_hat or J_m_hat J_hat^+ is singular")
         return tau
+
+
+def _v(a) -> Array:
+    """a as a float64 C-contiguous array (no copy when it is one already)."""
+    return np.ascontiguousarray(a, dtype=np.float64)

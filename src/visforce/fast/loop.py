@@ -73,7 +73,8 @@ def _loop(k0, k1, kst, dt, sub, pm, pd, cam, sm, sd, lm, ld, img_noise, f_noise,
     n = q.shape[0]
     tau = w.tau
     for k in range(k0, k1):
-        lam = _plant.contact_force(pm, pd, q, qd, tau)
+        _plant.prepare(pm, pd, q, qd)  # kept for the period's first RK4 stage
+        lam = _plant.solve(pm, pd, tau, pd.a4)  # under the torque held since the last sample
         planar.fk(pm.lengths, q, w.r)
         den = project(cam, w.r, w.xt)
         if not den > 0.0:
@@ -120,7 +121,7 @@ def _loop(k0, k1, kst, dt, sub, pm, pd, cam, sm, sd, lm, ld, img_noise, f_noise,
         if not finite:
             kst[0], kst[1] = k + 1, 1
             return
-        _plant.step(pm, pd, q, qd, tau, dt, sub)
+        _plant.step_prepared(pm, pd, q, qd, tau, dt, sub)
         for j in range(n):
             finite = finite and math.isfinite(q[j]) and math.isfinite(qd[j])
         if not finite:

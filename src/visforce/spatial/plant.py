@@ -56,7 +56,8 @@ class SpatialPlant:
         n = self.arm.n
         e = np.empty
         self._w = {"g": e(3), "H": e((3, 3)), "L": e((n, n)), "u": e(n), "v": e(n), "D": e(n),
-                   "rd": e(3), "B": np.ascontiguousarray(self.arm.B, dtype=float)}  # fmt: skip
+                   "rd": e(3), "fr": e(3), "cd": e(2),
+                   "B": np.ascontiguousarray(self.arm.B, dtype=float)}  # fmt: skip
 
     @property
     def n(self) -> int:
@@ -79,7 +80,8 @@ class SpatialPlant:
         lam = contact_accel(
             np.ascontiguousarray(M), np.ascontiguousarray(h), np.ascontiguousarray(J),
             np.ascontiguousarray(jd), w["B"], self.contact_friction, float(psi), w["g"], w["H"],
-            float(self.baumgarte), qd, tau, qdd, w["L"], w["u"], w["v"], w["D"], w["rd"],
+            float(self.baumgarte), qd, tau, qdd, w["L"], w["u"], w["v"], w["D"], w["rd"], w["fr"],
+            w["cd"],
         )  # fmt: skip
         return qdd, float(lam)
 
