@@ -2,8 +2,9 @@
 
 Prints, in one run, the figures of issues 5 and 9 and their ratios:
 
-1. one 10 s ``planar`` run and one 10 s ``planar3`` run, simulation only: the compiled loop (in
-   its chunks, reporting progress, beside one compiled call over all samples), the Python loop
+1. one 10 s ``planar`` run and one 10 s ``planar3`` run, simulation only (the Setup built once,
+   outside the timing): the compiled loop (in its chunks, reporting progress, beside one
+   compiled call over all samples), the Python loop
    (the same kernels called one by one from Python), and the compiled floor (the plant alone:
    the same RK4 and contact solve, constant torque, no sensors, controller or logging - the part
    no implementation can skip);
@@ -77,8 +78,9 @@ def main() -> None:
     for name, goal in (("planar", 20), ("planar3", 30)):
         sc = load_scenario(name)
         simulate_fast(build(sc))  # compile / load the cache
-        fast = _median_time(lambda sc=sc: simulate_fast(build(sc), progress=lambda t, d: None), 7)
-        one_call = _median_time(lambda sc=sc: simulate_fast(build(sc), chunk=10**9), 7)
+        built = build(sc)  # built once: simulate_fast resets it, each repetition is the same run
+        fast = _median_time(lambda su=built: simulate_fast(su, progress=lambda t, d: None), 7)
+        one_call = _median_time(lambda su=built: simulate_fast(su, chunk=10**9), 7)
         su = build(sc)
         t = time.perf_counter()
         simulate(su.plant, su.sensors, su.controller, su.reference, su.q0, su.qd0, su.duration,

@@ -11,8 +11,8 @@ figures included):
 - ``old``: ``VISFORCE_SWEEP_BATCH=0 visforce sweep planar --runs N`` (the current path: serial,
   the default ``--workers 1``);
 - ``old-pool``: the same with ``--workers 2`` (a pool of 2 processes);
-- ``new``: ``visforce sweep planar --runs N`` (the batch path: compiled runs in one thread per
-  core, reduced logs).
+- ``new-1``: ``visforce sweep planar --runs N`` (the batch path, one thread, reduced logs);
+- ``new``: the same with ``--workers 2`` (two threads: both cores).
 
 and prints the wall times and the ratios. ``--breakdown`` also prints where a run's time goes
 (CPU time of one thread, per run, mean over a few runs): validation, build, the loop's
@@ -45,7 +45,7 @@ def whole(n: int, path: str) -> float:
     extra = []
     if path.startswith("old"):
         env["VISFORCE_SWEEP_BATCH"] = "0"
-    if path == "old-pool":
+    if path in ("old-pool", "new"):
         extra = ["--workers", "2"]
     with tempfile.TemporaryDirectory() as d:
         cmd = [*VISFORCE, "sweep", "planar", "--runs", str(n), "--out", d, "--force",
@@ -113,7 +113,7 @@ def breakdown(runs: int = 20) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, nargs="+", default=[1000, 10000])
-    ap.add_argument("--paths", default="old,old-pool,new")
+    ap.add_argument("--paths", default="old,old-pool,new-1,new")
     ap.add_argument("--breakdown", action="store_true")
     a = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores")

@@ -119,7 +119,8 @@ def test_mass_matrix_and_bias(n, g):
     b = np.full(n, np.nan)
     wm = wb = 0.0
     for q, qd, _, _ in states(rng, n):
-        planar.dynamics(theta, q, qd, g, M, b)
+        phi = np.cumsum(q)
+        planar.dynamics(theta, np.cos(phi), np.sin(phi), qd, g, M, b)
         wm = max(wm, rel_err(M, arm.mass_matrix(q)))
         wb = max(wb, rel_err(b, arm.coriolis_vector(q, qd) + arm.gravity_torque(q)))
     assert wm < 1e-12
@@ -272,7 +273,8 @@ def test_regressor_d_py_func_matches_compiled():
         theta = rng.normal(size=p)
         b1, b2 = np.empty(n), np.empty(n)
         M1, M2 = np.empty((n, n)), np.empty((n, n))
-        planar.dynamics(theta, q, qd, 9.81, M1, b1)
-        planar.dynamics.py_func(theta, q, qd, 9.81, M2, b2)
+        cp, sp = np.cos(np.cumsum(q)), np.sin(np.cumsum(q))
+        planar.dynamics(theta, cp, sp, qd, 9.81, M1, b1)
+        planar.dynamics.py_func(theta, cp, sp, qd, 9.81, M2, b2)
         np.testing.assert_allclose(b2, b1, rtol=1e-14, atol=1e-14)
         np.testing.assert_allclose(M2, M1, rtol=1e-14, atol=1e-14)

@@ -212,7 +212,10 @@ def test_kinematics_pass_equals_planar_kernels() -> None:
         for _ in range(20):
             q, qd, _ = random_state(n, rng)
             r, J, jd = np.empty(2), np.empty((2, n)), np.empty(2)
-            kinematics(l, q, qd, r, J, jd)
+            cp, sp = np.empty(n), np.empty(n)
+            kinematics(l, q, qd, r, J, jd, cp, sp)
+            np.testing.assert_array_equal(cp, np.cos(np.cumsum(q)))
+            np.testing.assert_array_equal(sp, np.sin(np.cumsum(q)))
             r0, J0, jd0 = np.empty(2), np.empty((2, n)), np.empty(2)
             fk(l, q, r0)
             jac(l, q, J0)

@@ -13,7 +13,8 @@ The known-camera model (the best-case baselines' belief when the camera is tilte
 ``J_hat(q) = J_I(h(q; l)) J_m(q; l)``, with no parameters, its rate a central difference.
 
 These kernels are the one home of that mathematics: the last four functions dispatch on the
-law's model kind codes (structural, RBF, camera) for :func:`visforce.core.law.law_step`, and the
+law's model kind codes (structural, RBF, camera) for :func:`visforce.core.law.law_step` (at the q
+whose angle cache the law holds in ``data.cp``, ``data.sp``), and the
 Python classes of :mod:`visforce.estimators` (used to fit initial weights and by the analysis)
 wrap the others. The structural models of Sec. IV live in :mod:`visforce.core.planar`.
 """
@@ -153,7 +154,7 @@ def image_jac(model, data, q, th, J):
     """J_hat(q; th) : (2, n) px/rad of the controller's image model (linear in th)."""
     k = model.image_kind
     if k == IMAGE_STRUCTURAL:
-        planar.image_jac(q, th, J)
+        planar.image_jac_c(data.cp, data.sp, th, J)
     elif k == IMAGE_RBF:
         rbf_image_jac(model.img_centres, model.img_width, th, q, J, data.phi_i)
     else:
@@ -165,7 +166,7 @@ def image_jac_dot(model, data, q, qd, th, Jd):
     """d J_hat / dt along qd at fixed th : (2, n) px/(rad s)."""
     k = model.image_kind
     if k == IMAGE_STRUCTURAL:
-        planar.image_jac_dot(q, qd, th, Jd)
+        planar.image_jac_dot_c(data.cp, data.sp, qd, th, Jd)
     elif k == IMAGE_RBF:
         rbf_image_jac_dot(
             model.img_centres, model.img_width, th, q, qd, Jd, data.phi_i, data.rate_i
@@ -180,7 +181,7 @@ def image_regressor(model, data, q, qd, Y):
     """Y_ki(q, qd) : (2, p_ki) with ``Y_ki th = J_hat(q; th) qd`` (15); empty for the camera."""
     k = model.image_kind
     if k == IMAGE_STRUCTURAL:
-        planar.Y_ki(q, qd, Y)
+        planar.Y_ki_c(data.cp, data.sp, qd, Y)
     elif k == IMAGE_RBF:
         rbf_image_regressor(model.img_centres, model.img_width, q, qd, Y, data.phi_i)
 
@@ -189,6 +190,6 @@ def image_regressor(model, data, q, qd, Y):
 def normal_regressor(model, data, q, Y):
     """Y_md(q) : (n, p_md) with ``Y_md th_md ~ J_m^T (d - d_hat)`` (18)."""
     if model.normal_kind == NORMAL_STRUCTURAL:
-        planar.Y_md(q, Y)
+        planar.Y_md_c(data.cp, data.sp, Y)
     else:
         rbf_normal_regressor(model.nrm_centres, model.nrm_width, q, Y, data.phi_n)

@@ -141,14 +141,14 @@ def _qr_ddot(model, d, q, qd, dxd0, dxd1, dlam, dF, xdd_d, adapt, Rdx, Rdy, g0, 
     Jh, Jmh, Jp, Gi, JI = d.Jh, d.Jmh, d.Jp, d.Gi, d.JI
     Jhd, Jmd, dJp = d.Jhd, d.Jmd, d.dJp
     image_jac_dot(model, d, q, qd, d.th_ki, Jhd)
-    planar.jac_dot(d.th_f, q, qd, Jmd)
+    planar.jac_dot_c(d.th_f, d.cp, d.sp, qd, Jmd)
     if adapt:
         if d.tki.size > 0:
             image_jac(model, d, q, d.tki, d.cJ)
             for i in range(2):
                 for k in range(n):
                     Jhd[i, k] += d.cJ[i, k]
-        planar.jac(d.tf, q, d.cJ2)
+        planar.jac_c(d.tf, d.cp, d.sp, d.cJ2)
         for i in range(2):
             for k in range(n):
                 Jmd[i, k] += d.cJ2[i, k]
@@ -246,8 +246,9 @@ def law_step(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
     d = data
     Jh, Jmh, Jp, Gi, JI, P = d.Jh, d.Jmh, d.Jp, d.Gi, d.JI, d.P
     # 1. Jacobians and inverses
+    planar.angles(q, d.cp, d.sp)  # one cos/sin per joint for every kernel of this period
     image_jac(model, d, q, d.th_ki, Jh)
-    planar.jac(d.th_f, q, Jmh)
+    planar.jac_c(d.th_f, d.cp, d.sp, Jmh)
     mu2 = model.mu * model.mu
     for i in range(2):
         for j in range(2):
@@ -272,7 +273,7 @@ def law_step(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
     if det == 0.0 or not math.isfinite(det):
         tau[:] = np.nan
         return SINGULAR
-    planar.fk(model.lhat, q, d.r2)
+    planar.fk_c(model.lhat, d.cp, d.sp, d.r2)
     surface_normal(model.skind, model.spar, d.r2, d.d_hat)
     dh = d.d_hat
     # 2. errors
@@ -321,7 +322,7 @@ def law_step(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
         qr[k] = Jp[k, 0] * xr0 + Jp[k, 1] * xr1 + Np[k]
         s[k] = qd[k] - qr[k]
     # regressors and the update-law rates
-    planar.Y_f(q, dh, d.Yf)
+    planar.Y_f_c(d.cp, d.sp, dh, d.Yf)
     normal_regressor(model, d, q, d.Ymd)
     image_regressor(model, d, q, qd, d.Yki)
     adapt = model.adapt != 0
@@ -356,7 +357,7 @@ def law_step(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
     else:
         qa[:] = 0.0
     # 8. torque (31)
-    planar.regressor_d(q, qd, qr, qa, model.gravity, d.Yd)
+    planar.regressor_d_c(d.cp, d.sp, qd, qr, qa, model.gravity, d.Yd)
     for k in range(n):
         acc = -(Jh[0, k] * Ke0 + Jh[1, k] * Ke1)
         for j in range(d.th_d.size):

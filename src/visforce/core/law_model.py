@@ -48,12 +48,13 @@ LawData = namedtuple(
         "Jh", "Jmh", "Jp", "Gi", "JI", "P", "psi", "Np", "Jv", "xr", "qa",
         "Yd", "Yf", "Ymd", "Yki", "tf", "tmd", "tki", "Jhd", "Jmd", "dJp",
         "vn", "vn2", "v2", "v2b", "r2", "phi_i", "rate_i", "phi_n",
-        "cJ", "cJ2", "cJm", "cJI", "u_md", "u_d", "vd", "u_ki",
+        "cJ", "cJ2", "cJm", "cJI", "u_md", "u_d", "vd", "u_ki", "cp", "sp",
     ],
 )  # fmt: skip
 LawData.__doc__ = """What the law is *doing*: the estimates and integrator state (``th_*``;
 ``cs = (dF, has_prev)``, ``prev_Rd``, ``prev_qr``), this sample's diagnostics (``s``,
-``qr_dot``, ``Rd``, ``d_hat``, ``R_angle`` (1,)) and preallocated scratch."""
+``qr_dot``, ``Rd``, ``d_hat``, ``R_angle`` (1,)), the angle cache ``cp``, ``sp`` (n,) of this
+period's q (:func:`visforce.core.planar.angles`) and preallocated scratch."""
 
 
 def new_data(model: LawModel) -> LawData:
@@ -71,7 +72,7 @@ def new_data(model: LawModel) -> LawData:
         z((n, p_d)), z((n, n)), z((n, p_md)), z((2, p_ki)), z(n), z(p_md), z(p_ki),
         z((2, n)), z((2, n)), z((n, 2)),
         z(n), z(n), z(2), z(2), z(2), z(ni), z(ni), z(nn),
-        z((2, n)), z((2, n)), z((2, n)), z((2, 2)), z(p_md), z(p_d), z(p_d), z(p_ki),
+        z((2, n)), z((2, n)), z((2, n)), z((2, 2)), z(p_md), z(p_d), z(p_d), z(p_ki), z(n), z(n),
     )  # fmt: skip
     law_reset(model, d)
     return d

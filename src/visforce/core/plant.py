@@ -44,7 +44,8 @@ PlantModel = namedtuple(
 #: preallocated work arrays of :func:`accel` and :func:`step` (see :func:`make_data`): r (2,),
 #: J (2, n), jd (2,) = Jdot qd, g (2,), H (2, 2) of Psi, M (n, n), nv (n,) = n(q, qd),
 #: K (n+1, n+1) the Cholesky factor, b (n+1,) = u, D (n,) = d^T J_m, Dv (n,) = v of the Schur
-#: complement, rd (2,) the tool velocity, fr (2,) B_t rd; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
+#: complement, rd (2,) the tool velocity, fr (2,) B_t rd, cd (2,) = (c, D v), cp, sp (n,) cos and
+#: sin of the absolute angles; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
 PlantData = namedtuple(
     "PlantData",
     [
@@ -62,6 +63,8 @@ PlantData = namedtuple(
         "rd",
         "fr",
         "cd",
+        "cp",
+        "sp",
         "qs",
         "v2",
         "v3",
@@ -80,7 +83,7 @@ def make_data(model: PlantModel) -> PlantData:
     e = np.empty
     return PlantData(
         e(2), e((2, n)), e(2), e(2), e((2, 2)), e((n, n)), e(n), e((n + 1, n + 1)), e(n + 1),
-        e(n), e(n), e(2), e(2), e(2), *(e(n) for _ in range(8)),
+        e(n), e(n), e(2), e(2), e(2), e(n), e(n), *(e(n) for _ in range(8)),
     )  # fmt: skip
 
 
@@ -225,8 +228,8 @@ def prepare(model, data, q, qd):
     """The torque-independent half of the planar plant's KKT solve at (q, qd) into ``data``
     (kinematics, dynamics, the surface, :func:`contact_prepare`); :func:`solve` finishes it
     for a torque. Returns 0, or 1 when the mass matrix is not positive definite."""
-    kinematics(model.lengths, q, qd, data.r, data.J, data.jd)
-    dynamics(model.theta, q, qd, model.gravity, data.M, data.nv)
+    kinematics(model.lengths, q, qd, data.r, data.J, data.jd, data.cp, data.sp)
+    dynamics(model.theta, data.cp, data.sp, qd, model.gravity, data.M, data.nv)
     psi = surface_eval(model.skind, model.spar, data.r, data.g, data.H)
     return contact_prepare(data.M, data.nv, data.J, data.jd, model.B, model.Bt, psi, data.g,
                            data.H, model.baumgarte, qd, data.K, data.Dv, data.D, data.rd,

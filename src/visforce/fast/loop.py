@@ -23,10 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.core import law as _law
-from visforce.core import planar
 from visforce.core import plant as _plant
 from visforce.core.camera import image_jacobian, project
-from visforce.core.jit import jit
+from visforce.core.jit import entry, jit
 from visforce.core.linalg import copyto
 from visforce.core.sensors import draw_noise, make_sensors, sensor_step
 from visforce.core.surface import surface_eval
@@ -75,18 +74,14 @@ def _loop(k0, k1, kst, dt, sub, pm, pd, cam, sm, sd, lm, ld, img_noise, f_noise,
     for k in range(k0, k1):
         _plant.prepare(pm, pd, q, qd)  # kept for the period's first RK4 stage
         lam = _plant.solve(pm, pd, tau, pd.a4)  # under the torque held since the last sample
-        planar.fk(pm.lengths, q, w.r)
+        # the tool's true position r = h(q) and velocity J_m qd, as prepare() computed them
+        copyto(w.r, pd.r)
+        copyto(w.v2, pd.rd)
         den = project(cam, w.r, w.xt)
         if not den > 0.0:
             kst[0], kst[1] = k, 3
             return
         image_jacobian(cam, w.r, w.JI)
-        planar.jac(pm.lengths, q, w.Jm)
-        for i in range(2):
-            acc = 0.0
-            for j in range(n):
-                acc += w.Jm[i, j] * qd[j]
-            w.v2[i] = acc
         for i in range(2):
             w.xdt[i] = w.JI[i, 0] * w.v2[0] + w.JI[i, 1] * w.v2[1]
         lmeas = sensor_step(sm, sd, w.xt, w.xdt, lam, ref_x[k], ref_v[k], img_noise[k],
@@ -219,11 +214,14 @@ def advance(p: Prepared, progress=None, stop=None) -> bool:
     ``KeyboardInterrupt`` raised between chunks propagates (``p.kst`` holds the rows done).
     """
     kst, N, step = p.kst, p.N, p.step
+    # the compiled entry point for these argument types: the dispatcher's type resolution of the
+    # many-array model and data tuples would cost tens of us a chunk
+    call = entry(_loop, (0, 1, *p.args))
     while kst[0] < N and kst[1] == 0:
         if stop is not None and stop():
             return False
         k0 = int(kst[0])
-        _loop(k0, min(N, k0 + step), *p.args)
+        call(k0, min(N, k0 + step), *p.args)
         if progress is not None and kst[0] < N and kst[1] == 0:
             progress(float(kst[0]) * p.dt, p.duration)
     return True
