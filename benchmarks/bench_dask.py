@@ -3,6 +3,7 @@ against the same sweep with ``--scheduler local`` (a LocalCluster of 2 worker pr
 thread each, started and closed by the command), whole process each time.
 
 Goal (issue 13, this 2-core machine): the Dask time within 1.3x of the pool's for N = 1000.
+The pool run sets ``VISFORCE_SWEEP_BATCH=0`` (a sweep's default path is now the batched threads).
 The two are run alternately ``--repeat`` times (median reported), and their tables compared
 byte for byte.
 
@@ -12,6 +13,7 @@ byte for byte.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -22,9 +24,13 @@ from pathlib import Path
 BIN = Path(sys.executable).parent / "visforce"
 
 
-def _time(cmd: list[str]) -> float:
+#: the process pool, not the batched threads that a sweep takes by default (visforce.fast.batch)
+POOL_ENV = dict(os.environ, VISFORCE_SWEEP_BATCH="0")
+
+
+def _time(cmd: list[str], env: dict | None = None) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True)
+    subprocess.run(cmd, check=True, env=env)
     return time.perf_counter() - t0
 
 
@@ -42,7 +48,7 @@ def main() -> None:
         subprocess.run([*base[:4], "4", "--quiet", "--no-figures", "--out", f"{d}/warm"],
                        check=True)  # fmt: skip
         for _ in range(args.repeat):
-            times["pool"].append(_time([*base, "--out", f"{d}/pool"]))
+            times["pool"].append(_time([*base, "--out", f"{d}/pool"], POOL_ENV))
             times["dask"].append(_time([*base, "--scheduler", "local", "--out", f"{d}/dask"]))
         same = Path(f"{d}/pool/sweep.csv").read_bytes() == Path(f"{d}/dask/sweep.csv").read_bytes()
     pool, dask = statistics.median(times["pool"]), statistics.median(times["dask"])

@@ -13,14 +13,19 @@ readable classes (:class:`~visforce.control.cheah2010.Cheah2010Controller`,
 
 Modules
 -------
-:mod:`~visforce.core.jit`      the compilation decorator
-:mod:`~visforce.core.linalg`   small dense solves and pseudo-inverses
-:mod:`~visforce.core.planar`   n-link planar arms: kinematics, the dynamic regressor, the
-                               structural regressors of the belief (Y_f, Y_md, Y_ki, J_hat)
-:mod:`~visforce.core.surface`  constraint surfaces Psi(r) by kind code
-:mod:`~visforce.core.camera`   the thin-lens camera with a pose
-:mod:`~visforce.core.plant`    the constrained plant (KKT solve, RK4) and :class:`FastPlant`
-:mod:`~visforce.core.law`      one period of the paper's law, :func:`law_step`
-:mod:`~visforce.core.law_model` its Model/Data (:data:`LawModel`, :data:`LawData`)
-:mod:`~visforce.core.belief`   the RBF and known-camera belief models
+:mod:`~visforce.core.jit`             the compilation decorators and :func:`entry`
+:mod:`~visforce.core.linalg`          a copy, a 2x2 inverse, a Cholesky factor and solve
+:mod:`~visforce.core.angles`          the angle cache (cos, sin of the absolute link angles)
+:mod:`~visforce.core.planar`          n-link planar kinematics and the structural regressors of
+                                      the belief (Y_f, Y_md, Y_ki, J_hat)
+:mod:`~visforce.core.planar_dynamics` the exact dynamic regressor Y_d and M, C qd + g
+:mod:`~visforce.core.surface`         planar constraint surfaces Psi(r) by kind code
+:mod:`~visforce.core.surface3`        3-D surfaces (plane, sphere, cylinder, sine height field)
+:mod:`~visforce.core.camera`          the thin-lens camera with a pose (the planar cell)
+:mod:`~visforce.core.camera3`         pinhole and affine cameras in 3-D
+:mod:`~visforce.core.sensors`         noise, the image-velocity filter, the image-error low-pass
+:mod:`~visforce.core.plant`           the KKT solve (any task dimension), RK4, :class:`FastPlant`
+:mod:`~visforce.core.belief`          the RBF and known-camera belief models
+:mod:`~visforce.core.law_model`       the law's Model/Data (:data:`LawModel`, :data:`LawData`)
+:mod:`~visforce.core.law`             one period of the paper's law, :func:`law_step`
 """
