@@ -175,3 +175,19 @@ def test_a_setup_reruns_bit_identically_on_both_engines():
         np.testing.assert_array_equal(a[key], b[key])
         np.testing.assert_array_equal(c[key], d[key])
         np.testing.assert_allclose(a[key], c[key], rtol=1e-12, atol=1e-12)
+
+
+def test_controller_pickles_and_steps_the_same_after():
+    """A controller holds a compiled entry point (not picklable): it is dropped and rebuilt."""
+    import pickle
+
+    from visforce.control.base import Measurement
+    from visforce.experiment import build
+
+    su = build(load_scenario("planar", ["noise.enabled=false"]))
+    c = su.controller
+    again = pickle.loads(pickle.dumps(c))
+    ref = su.reference(0.0)
+    m = Measurement(0.0, su.q0, np.array([0.01, -0.02]), np.array([520.3, 199.2]),
+                    np.array([0.1, 19.0]), 15.0)  # fmt: skip
+    np.testing.assert_array_equal(c.step(m, ref), again.step(m, ref))

@@ -195,9 +195,16 @@ class Cheah2010Controller:
         self.model = law_model(self)
         self.data = _law.new_data(self.model)
         self._tau = np.zeros(n)
-        z2, zn = np.zeros(2), np.zeros(n)
-        self._call = entry(_law.law_step, (self.model, self.data, zn, zn, z2, z2, 0.0, z2, z2,
-                                           z2, 0.0, zn))  # fmt: skip
+        self._call = law_entry(self.model, self.data)
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_call", None)  # a compiled entry point does not pickle: rebuilt on load
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._call = law_entry(self.model, self.data)
 
     def reset(self) -> None:
         """Back to the initial estimates, ``dF = 0`` and no history."""
@@ -271,6 +278,13 @@ class Cheah2010Controller:
         if code == _law.SINGULAR:
             raise np.linalg.LinAlgError("J_hat or J_m_hat J_hat^+ is singular")
         return tau.copy()
+
+
+def law_entry(model: _law.LawModel, data: _law.LawData):
+    """The law's compiled entry point for this model's argument types (see
+    :func:`visforce.core.jit.entry`)."""
+    z2, zn = np.zeros(2), np.zeros(model.n)
+    return entry(_law.law_step, (model, data, zn, zn, z2, z2, 0.0, z2, z2, z2, 0.0, zn))
 
 
 def _vec(a: ArrayLike) -> Array:

@@ -45,7 +45,7 @@ PlantModel = namedtuple(
 #: J (2, n), jd (2,) = Jdot qd, g (2,), H (2, 2) of Psi, M (n, n), nv (n,) = n(q, qd),
 #: K (n+1, n+1) the Cholesky factor, b (n+1,) = u, D (n,) = d^T J_m, Dv (n,) = v of the Schur
 #: complement, rd (2,) the tool velocity, fr (2,) B_t rd, cd (2,) = (c, D v), cp, sp (n,) cos and
-#: sin of the absolute angles; qs, v2, v3, v4, a1..a4 (n,) the RK4 stages
+#: sin of the absolute angles; qs (n,), V, A (4, n) the RK4 stages; a4 (n,) scratch
 PlantData = namedtuple(
     "PlantData",
     [
@@ -66,12 +66,8 @@ PlantData = namedtuple(
         "cp",
         "sp",
         "qs",
-        "v2",
-        "v3",
-        "v4",
-        "a1",
-        "a2",
-        "a3",
+        "V",
+        "A",
         "a4",
     ],
 )
@@ -83,7 +79,7 @@ def make_data(model: PlantModel) -> PlantData:
     e = np.empty
     return PlantData(
         e(2), e((2, n)), e(2), e(2), e((2, 2)), e((n, n)), e(n), e((n + 1, n + 1)), e(n + 1),
-        e(n), e(n), e(2), e(2), e(2), e(n), e(n), *(e(n) for _ in range(8)),
+        e(n), e(n), e(2), e(2), e(2), e(n), e(n), e(n), e((4, n)), e((4, n)), e(n),
     )  # fmt: skip
 
 
@@ -298,33 +294,28 @@ def _rk4(model, data, q, qd, tau, dt, substeps, prepared):
     hh = 0.5 * h
     h6 = h / 6.0
     qs = data.qs
-    v2 = data.v2
-    v3 = data.v3
-    v4 = data.v4
-    a1 = data.a1
-    a2 = data.a2
-    a3 = data.a3
-    a4 = data.a4
+    V = data.V  # the stages' velocities v1 = qd, v2, v3, v4
+    A = data.A  # and accelerations a1..a4
     for sub in range(substeps):
-        if prepared and sub == 0:  # the first stage's state is the one prepare() saw
-            solve(model, data, tau, a1)
-        else:
-            accel(model, data, q, qd, tau, a1)
+        # the four stages in one loop, so that the solve is compiled (inlined) once, not four
+        # times: stage s is at (q + c_s V[s-1], qd + c_s A[s-1]), c = (0, h/2, h/2, h)
+        for st in range(4):
+            if st == 0:
+                for i in range(n):
+                    qs[i] = q[i]
+                    V[0, i] = qd[i]
+            else:
+                c = h if st == 3 else hh
+                for i in range(n):
+                    qs[i] = q[i] + c * V[st - 1, i]
+                    V[st, i] = qd[i] + c * A[st - 1, i]
+            if prepared and sub == 0 and st == 0:  # the state prepare() saw
+                solve(model, data, tau, A[0])
+            else:
+                accel(model, data, qs, V[st], tau, A[st])
         for i in range(n):
-            qs[i] = q[i] + hh * qd[i]
-            v2[i] = qd[i] + hh * a1[i]
-        accel(model, data, qs, v2, tau, a2)
-        for i in range(n):
-            qs[i] = q[i] + hh * v2[i]
-            v3[i] = qd[i] + hh * a2[i]
-        accel(model, data, qs, v3, tau, a3)
-        for i in range(n):
-            qs[i] = q[i] + h * v3[i]
-            v4[i] = qd[i] + h * a3[i]
-        accel(model, data, qs, v4, tau, a4)
-        for i in range(n):
-            q[i] = q[i] + h6 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-            qd[i] = qd[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+            q[i] = q[i] + h6 * (V[0, i] + 2.0 * V[1, i] + 2.0 * V[2, i] + V[3, i])
+            qd[i] = qd[i] + h6 * (A[0, i] + 2.0 * A[1, i] + 2.0 * A[2, i] + A[3, i])
 
 
 @jit

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.control.cheah2010 import law_entry
 from visforce.core import law as _law
-from visforce.core.jit import entry
 from visforce.fast.params import controller_unsupported
 
 Array = NDArray[np.float64]
@@ -33,10 +33,7 @@ class FastController:
         self.model = controller.model
         self.data = _law.new_data(self.model)
         self.n = self.model.n
-        z2 = np.zeros(2)
-        zn = np.zeros(self.n)
-        self._call = entry(_law.law_step, (self.model, self.data, zn, zn, z2, z2, 0.0, z2, z2, z2,
-                                           0.0, zn))  # fmt: skip
+        self._call = law_entry(self.model, self.data)
 
     # the state, as the controller's attributes
     theta_ki = property(lambda self: self.data.th_ki, doc="(p_ki,) image-kinematic estimates")

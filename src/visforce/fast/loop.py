@@ -174,7 +174,10 @@ def prepare(setup, duration: float | None = None, chunk: int | None = None,
     setup.reset()  # as the Python engine: a rerun of the setup is the same run
     sens = setup.sensors
     p.t = t = np.arange(N) * dt
-    p.ref_x, p.ref_v, ref_a = setup.reference.path.samples(t)
+    # C order for every path (a surface path's samples come F-ordered): one compiled signature
+    p.ref_x, p.ref_v, ref_a = (
+        np.ascontiguousarray(a, dtype=float) for a in setup.reference.path.samples(t)
+    )
     p.ref_l = setup.reference.force.samples(t)
     img, fn = draw_noise(sens, N)
     n = setup.plant.n
