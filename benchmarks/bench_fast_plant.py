@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 
 from visforce.core import plant as kp
+from visforce.fast import FastPlant
 from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.surface import SineSurface
@@ -70,7 +71,7 @@ def main() -> None:
     print(f"{head} {'ratio':>7} {'floor':>7}")
     for n in (2, 3, 4):
         plant, q0, qd0, tau = make_case(n)
-        fp = kp.FastPlant(plant, q0, qd0, dt=dt, substeps=sub)
+        fp = FastPlant(plant, q0, qd0, dt=dt, substeps=sub)
         for _ in range(1000):
             fp.step(tau)
         fp.reset(q0, qd0)

@@ -18,6 +18,7 @@ from visforce.core import camera as kcam
 from visforce.core import plant as kp
 from visforce.core import surface as ksurf
 from visforce.core.planar import fk, jac, jdot_qd, kinematics
+from visforce.fast import FastPlant
 from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.surface import PlaneSurface, SineSurface
@@ -172,7 +173,7 @@ def test_acceleration_satisfies_the_constraint_row(n: int) -> None:
 
 def energy_run(plant: ConstrainedPlant, q, qd, tau, steps: int, dt: float):
     """E and the power tau.qd - qd^T (B + J^T Bt J) qd at every sample of a held-torque run."""
-    fp = kp.FastPlant(plant, q, qd, dt=dt, substeps=2)
+    fp = FastPlant(plant, q, qd, dt=dt, substeps=2)
     E = np.empty(steps + 1)
     P = np.empty(steps + 1)
     dist = np.empty(steps + 1)
@@ -309,7 +310,7 @@ def test_fast_plant_equals_constrained_plant_step(n: int) -> None:
     plant = random_plant(n, rng, SURFACES["sine"])
     q, qd, _ = random_state(n, rng)
     q, qd = on_surface(plant, q, qd)
-    fp = kp.FastPlant(plant, q, qd, dt=1e-3, substeps=2)
+    fp = FastPlant(plant, q, qd, dt=1e-3, substeps=2)
     assert fp.lam == plant.contact_force(q, qd, np.zeros(n))  # zero torque before the first step
     for k in range(50):
         tau = rng.uniform(-10.0, 10.0, n)

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from visforce.core.plant import FastPlant
+from visforce.fast import FastPlant
 from visforce.plant import ConstrainedPlant
 from visforce.robot import PlanarArm
 from visforce.surface import PlaneSurface, SineSurface

@@ -18,7 +18,7 @@ The mathematics is the compiled core's (:mod:`visforce.core.plant`, any n); this
 readable front: it builds the kernels' model once (cached on the instance) and wraps
 :func:`~visforce.core.plant.accel`, :func:`~visforce.core.plant.contact_force` and
 :func:`~visforce.core.plant.step`. For a fast loop of one's own use
-:class:`~visforce.core.plant.FastPlant`.
+:class:`~visforce.fast.FastPlant`.
 """
 
 from __future__ import annotations

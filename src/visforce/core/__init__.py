@@ -6,7 +6,7 @@ A *model* is an immutable :func:`collections.namedtuple` of arrays, floats and i
 workspace and state arrays (what it is *doing*). Kernels take ``(model, data, inputs..., out)``,
 write in place and allocate nothing on the hot path, so that the compiled closed loop
 (:mod:`visforce.fast`), the Python loop (:mod:`visforce.simulate`), the public
-:class:`~visforce.fast.FastController` and :class:`~visforce.core.plant.FastPlant`, and the
+:class:`~visforce.fast.FastController` and :class:`~visforce.fast.FastPlant`, and the
 readable classes (:class:`~visforce.control.cheah2010.Cheah2010Controller`,
 :class:`~visforce.plant.ConstrainedPlant`) all call the same mathematics. With
 ``NUMBA_DISABLE_JIT=1`` they run as plain Python, for debugging.
@@ -24,7 +24,7 @@ Modules
 :mod:`~visforce.core.camera`          the thin-lens camera with a pose (the planar cell)
 :mod:`~visforce.core.camera3`         pinhole and affine cameras in 3-D
 :mod:`~visforce.core.sensors`         noise, the image-velocity filter, the image-error low-pass
-:mod:`~visforce.core.plant`           the KKT solve (any task dimension), RK4, :class:`FastPlant`
+:mod:`~visforce.core.plant`           the KKT solve (any task dimension), RK4
 :mod:`~visforce.core.belief`          the RBF and known-camera belief models
 :mod:`~visforce.core.law_model`       the law's Model/Data (:data:`LawModel`, :data:`LawData`)
 :mod:`~visforce.core.law`             one period of the paper's law, :func:`law_step`

@@ -31,7 +31,7 @@ def entry(kernel, args: tuple):
     costs microseconds a call (~2.5 us for the plant's, ~6 us for the law's, measured on the
     2-core development machine); the caller guarantees the argument types never change (the
     public one-call objects :class:`~visforce.fast.FastController` and
-    :class:`~visforce.core.plant.FastPlant` hold their arrays). Under ``NUMBA_DISABLE_JIT=1`` the
+    :class:`~visforce.fast.FastPlant` hold their arrays). Under ``NUMBA_DISABLE_JIT=1`` the
     kernel is a plain function and is returned as it is.
     """
     compile_ = getattr(kernel, "compile", None)

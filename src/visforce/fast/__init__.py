@@ -14,14 +14,14 @@ carried between the compiled calls, so that a run reports progress and can be in
 bit-identical to one call.
 
 :class:`FastController` (one compiled call of the law per sample) and
-:class:`~visforce.core.plant.FastPlant` (one compiled call of the plant per period) are the two
+:class:`~visforce.fast.FastPlant` (one compiled call of the plant per period) are the two
 halves of the loop for a user's own code.
 """
 
-from visforce.core.plant import FastPlant
 from visforce.fast.controller import FastController
 from visforce.fast.loop import CHUNK_S, STATUS, simulate_fast
 from visforce.fast.params import controller_unsupported, supported
+from visforce.fast.plant import FastPlant
 
 __all__ = [
     "CHUNK_S",
