@@ -118,9 +118,9 @@ def _summary(rows: list[dict[str, Any]], varies: list, duration: float) -> dict[
 def cmd_atlas(args: argparse.Namespace) -> int:
     """``visforce atlas``."""
     from visforce.atlas import default_pairs, parse_pairs, uncertainty_set  # noqa: PLC0415
-    from visforce.cli import _open_out  # noqa: PLC0415 (cli imports this module)
+    from visforce.outdir import open_out  # noqa: PLC0415
     from visforce.runlog import atomic_write_text  # noqa: PLC0415
-    from visforce.sweep import run_sweep  # noqa: PLC0415
+    from visforce.sweep import run_sweep, runs_done  # noqa: PLC0415
 
     for why in (cs.check_runs(args.runs), cs.check_workers(args.workers)):
         if why:
@@ -141,7 +141,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     try:
         with (
             dask_client(args.scheduler, args.workers) as client,
-            _open_out(args, "atlas", scenario.name) as od,
+            open_out(args, "atlas", scenario.name) as od,
         ):
             out: Path = od.path
 
@@ -160,10 +160,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
             except KeyboardInterrupt:
                 cs.mark_interrupted()
                 od.status = "interrupted"
-                try:
-                    n_done = json.loads((out / "sweep.json").read_text())["runs_done"]
-                except (OSError, ValueError, KeyError):
-                    n_done = 0
+                n_done = runs_done(out)
                 write({"status": "interrupted", "runs_done": n_done})
                 print(f"visforce: atlas interrupted: {n_done}/{args.runs} runs done, written to "
                       f"{out}", file=sys.stderr)  # fmt: skip

@@ -38,7 +38,7 @@ import numpy as np
 from visforce import __version__, sweepcmd
 from visforce import cli_support as cs
 from visforce.cli_support import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_STOPPED
-from visforce.outdir import OutDir, OutDirError, default_out
+from visforce.outdir import OutDir, OutDirError, open_out
 from visforce.runlog import atomic_write_text
 from visforce.scenario import ScenarioError, builtin_scenarios, load_scenario
 from visforce.sweepcmd import cmd_sweep  # noqa: F401 (re-exported: visforce.cli.cmd_sweep)
@@ -90,14 +90,6 @@ def _versions() -> dict[str, str]:
     return {"visforce": __version__, "python": platform.python_version(), "numpy": np.__version__}
 
 
-def _open_out(args: argparse.Namespace, command: str, name: str) -> OutDir:
-    """The checked, locked ``--out`` folder of a command (raises OutDirError: exit 2)."""
-    out = Path(args.out) if args.out else default_out(command, name)
-    od = OutDir(out, command, force=args.force, argv=sys.argv[1:]).open()
-    od.warn()  # foreign files kept: said even with --quiet
-    return od
-
-
 def _save_run_figures(data: dict, folder: Path, quiet: bool, scenario: Any = None) -> None:
     """``save_figures`` with a ``figures n/N written`` line on stderr when it takes > 2 s."""
     from visforce.analysis import plots  # noqa: PLC0415
@@ -117,7 +109,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from visforce.experiment import run  # noqa: PLC0415 (keep --help fast)
 
-    with _open_out(args, "run", scenario.name) as od:
+    with open_out(args, "run", scenario.name) as od:
         out = od.path
         bar = cs.Progress(f"{scenario.name}", enabled=not args.quiet)
         phase = cs.Phase(scenario.name, enabled=not args.quiet, delay=2.5)  # after the bar
@@ -197,7 +189,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    with _open_out(args, "compare", scenario.name) as od:
+    with open_out(args, "compare", scenario.name) as od:
         out = od.path
         t0 = time.perf_counter()
 

@@ -398,3 +398,16 @@ def adopting(folder: str | os.PathLike[str]) -> Any:
         with contextlib.suppress(OSError):
             fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
+
+
+def open_out(args, command: str, name: str) -> OutDir:
+    """The checked, locked ``--out`` folder of a command line's ``args`` (``out``, ``force``):
+    ``--out`` or the command's default folder for the scenario ``name``. Raises
+    :class:`OutDirError` (exit 2); foreign files kept are named in a warning even with
+    ``--quiet``."""
+    import sys  # noqa: PLC0415
+
+    out = Path(args.out) if args.out else default_out(command, name)
+    od = OutDir(out, command, force=args.force, argv=sys.argv[1:]).open()
+    od.warn()
+    return od

@@ -24,6 +24,7 @@ from visforce.runlog import atomic_write_text
 from visforce.scenario import Scenario, ScenarioError
 from visforce.sweepplan import GridAxis, Vary, grid_points, parse_grid, parse_vary, plan
 from visforce.tables import write_table
+from visforce.workpool import feed
 
 __all__ = ["GridAxis", "Vary", "parse_grid", "parse_vary", "plan", "run_sweep", "TABLE_METRICS"]
 
@@ -95,27 +96,6 @@ class _Bar:
 def _serial(jobs: list, handle: Callable[[dict[str, Any]], None]) -> None:
     for job in jobs:
         handle(_one(job))
-
-
-def feed(pool, fn, jobs, in_flight: int, timeout: float | None = None):
-    """Run ``fn(job)`` for every job on the executor ``pool`` with at most ``in_flight`` pending
-    (memory stays bounded however many jobs), yielding the results as they complete. ``timeout``
-    (s) bounds each wait, so that the caller's thread notices a signal between waits."""
-    from concurrent.futures import FIRST_COMPLETED, wait  # noqa: PLC0415
-
-    it = iter(jobs)
-    pending = set()
-    for job in it:
-        pending.add(pool.submit(fn, job))
-        if len(pending) >= in_flight:
-            break
-    while pending:
-        done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
-        for f in done:
-            yield f.result()
-            nxt = next(it, None)
-            if nxt is not None:
-                pending.add(pool.submit(fn, nxt))
 
 
 def _pooled(jobs: list, workers: int, handle: Callable[[dict[str, Any]], None]) -> None:
@@ -322,3 +302,11 @@ def _counts(rows: list[dict[str, Any]]) -> dict[str, int]:
     for r in rows:
         c[r["status"]] = c.get(r["status"], 0) + 1
     return c
+
+
+def runs_done(out: Path) -> int:
+    """The rows an interrupted sweep wrote to ``out`` (its ``sweep.json``), 0 when unreadable."""
+    try:
+        return int(json.loads((out / "sweep.json").read_text())["runs_done"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0

@@ -8,7 +8,6 @@ as for every command (:mod:`visforce.cli`).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from typing import Any
@@ -65,8 +64,8 @@ def add_parser(sub: Any, force_help: str) -> argparse.ArgumentParser:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``visforce sweep``."""
-    from visforce.cli import _open_out  # noqa: PLC0415 (cli imports this module)
-    from visforce.sweep import run_sweep  # noqa: PLC0415
+    from visforce.outdir import open_out  # noqa: PLC0415
+    from visforce.sweep import run_sweep, runs_done  # noqa: PLC0415
     from visforce.sweepplan import check_design, grid_points, parse_grid, parse_vary  # noqa: PLC0415
 
     if args.runs is None and not args.grid:
@@ -94,7 +93,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         with (
             dask_client(args.scheduler, args.workers) as client,
-            _open_out(args, "sweep", scenario.name) as od,
+            open_out(args, "sweep", scenario.name) as od,
         ):
             out = od.path
             t0 = time.perf_counter()
@@ -114,10 +113,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             except KeyboardInterrupt:
                 cs.mark_interrupted()
                 od.status = "interrupted"
-                try:
-                    n_done = json.loads((out / "sweep.json").read_text())["runs_done"]
-                except (OSError, ValueError, KeyError):
-                    n_done = 0
+                n_done = runs_done(out)
                 total = runs * grid_points(grids)
                 print(f"visforce: sweep interrupted: {n_done}/{total} runs done, written to {out}",
                       file=sys.stderr)  # fmt: skip

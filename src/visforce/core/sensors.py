@@ -26,15 +26,11 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from visforce.core.jit import jit
-
-if TYPE_CHECKING:
-    from visforce.sensors import Sensors
 
 Array = NDArray[np.float64]
 
@@ -110,7 +106,7 @@ def new_data() -> SensorData:
     return SensorData(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(1))
 
 
-def make_sensors(sensors: Sensors) -> tuple[SensorModel, SensorData]:
+def make_sensors(sensors) -> tuple[SensorModel, SensorData]:
     """The kernel's model and a fresh (reset) filter state for a :class:`~visforce.sensors.Sensors`.
 
     The state is new: it is not the one the ``Sensors`` object itself carries.
@@ -196,7 +192,7 @@ def sensor_step(
     return lam_m
 
 
-def draw_noise(sensors: Sensors, N: int) -> tuple[Array, Array]:
+def draw_noise(sensors, N: int) -> tuple[Array, Array]:
     """Pre-draw the noise of N samples from ``sensors.rng`` (advancing it).
 
     The same draws in the same order as N calls of :meth:`visforce.sensors.Sensors.measure`:

@@ -41,6 +41,7 @@ from visforce.analysis.metrics import TABLE_METRICS, summarize
 from visforce.fast.loop import advance, finish, prepare
 from visforce.fast.params import supported
 from visforce.scenario import Scenario, ScenarioError
+from visforce.workpool import feed
 
 #: the log columns :func:`visforce.analysis.monitors.trips` and
 #: :func:`visforce.analysis.metrics.summarize` read, besides t, x_d and lam_d (the reference);
@@ -147,8 +148,6 @@ def run_rows(
         if buffers is None:
             buffers = local.buffers = {}
         return row(job[0], job[1], failed, buffers, stop.is_set)
-
-    from visforce.sweep import feed  # noqa: PLC0415 (the sweep imports this module)
 
     pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="visforce-batch")
     try:

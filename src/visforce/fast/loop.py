@@ -52,9 +52,9 @@ LogArrays = namedtuple(
 )  # fmt: skip
 
 #: the loop's own state that crosses samples (and chunks): tau the torque held over the last
-#: period (it gives lambda_k); r, JI, Jm, v2, xt, xdt, xm, xdm, g, H scratch
+#: period (it gives lambda_k); r, JI, v2, xt, xdt, xm, xdm, g, H scratch
 LoopData = namedtuple(
-    "LoopData", ["tau", "r", "JI", "Jm", "xt", "xdt", "xm", "xdm", "g", "H", "v2"]
+    "LoopData", ["tau", "r", "JI", "xt", "xdt", "xm", "xdm", "g", "H", "v2"]
 )
 
 
@@ -201,7 +201,7 @@ def prepare(setup, duration: float | None = None, chunk: int | None = None,
     p.q = q = np.array(setup.q0, dtype=float)
     qd = np.array(setup.qd0, dtype=float)
     z = np.zeros
-    w = LoopData(z(n), z(2), z((2, 2)), z((2, n)), z(2), z(2), z(2), z(2), z(2), z((2, 2)), z(2))
+    w = LoopData(z(n), z(2), z((2, 2)), z(2), z(2), z(2), z(2), z(2), z((2, 2)), z(2))
     p.kst = np.zeros(2, dtype=np.int64)
     cam = setup.camera.params
     p.args = (p.kst, dt, int(setup.substeps), pm, pd, cam, sm, sd, lm, ld, img, fn, p.ref_x,
