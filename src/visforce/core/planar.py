@@ -13,8 +13,6 @@ The dynamics of the arm (the regressor Y_d, M and ``C qd + g``, the parameter la
 
 from __future__ import annotations
 
-import math
-
 from visforce.core.angles import _trig, angles  # noqa: F401 (angles re-exported)
 from visforce.core.jit import jit, jit_inline
 from visforce.core.planar_dynamics import (  # noqa: F401 (re-exported: one import for callers)
@@ -109,21 +107,26 @@ def jac_dot_c(l, cp, sp, qd, Jd):
     _suffix_jac_dot(l, l, cp, cp, sp, True, qd, Jd)
 
 
-@jit
-def jdot_qd(l, q, qd, a):
-    """``Jdot_m qd`` : (2,) m/s^2, out, the velocity-product part of the tool acceleration."""
+@jit_inline
+def _jdot_qd(l, q, cp, sp, cached, qd, a):
     phi = 0.0
     w = 0.0
     x = 0.0
     y = 0.0
-    for j in range(q.shape[0]):
-        phi += q[j]
+    for j in range(cp.shape[0]):
+        c, s, phi = _trig(j, q, cp, sp, cached, phi)
         w += qd[j]
-        c = l[j] * w * w
-        x -= c * math.cos(phi)
-        y -= c * math.sin(phi)
+        lw2 = l[j] * w * w
+        x -= lw2 * c
+        y -= lw2 * s
     a[0] = x
     a[1] = y
+
+
+@jit
+def jdot_qd(l, q, qd, a):
+    """``Jdot_m qd`` : (2,) m/s^2, out, the velocity-product part of the tool acceleration."""
+    _jdot_qd(l, q, q, q, False, qd, a)
 
 
 # ============================================================================ the plant's pass
@@ -131,44 +134,15 @@ def jdot_qd(l, q, qd, a):
 
 @jit_inline
 def kinematics(l, q, qd, r, J, jd, cp, sp):
-    """:func:`fk` (r (2,) out), :func:`jac` (J (2, n) out) and :func:`jdot_qd` (jd (2,) out)
-    in one pass, and ``cp``, ``sp`` (n,) out, the cosines and sines of the absolute angles phi_j
-    (for :func:`dynamics`): the plant's hot path.
-
-    The same sums in the same order (so the same numbers) over one evaluation of cos/sin phi_j,
-    where the three kernels take one each (~1 us of a 9-solve plant step at n = 2). The tests
-    hold it to the three kernels.
+    """:func:`fk` (r (2,) out), :func:`jac` (J (2, n) out) and :func:`jdot_qd` (jd (2,) out),
+    and ``cp``, ``sp`` (n,) out, the cosines and sines of the absolute angles phi_j (for
+    :func:`dynamics`): the plant's hot path. One cos/sin per joint (:func:`angles`), then the
+    three kernels' bodies from that cache; the tests hold it to the three kernels bit for bit.
     """
-    n = q.shape[0]
-    phi = 0.0
-    w = 0.0
-    rx = 0.0
-    ry = 0.0
-    ax = 0.0
-    ay = 0.0
-    for j in range(n):
-        phi += q[j]
-        w += qd[j]
-        cj = math.cos(phi)
-        sj = math.sin(phi)
-        cp[j] = cj
-        sp[j] = sj
-        c = l[j] * cj
-        s = l[j] * sj
-        lw2 = l[j] * w * w
-        rx += c
-        ry += s
-        ax -= lw2 * cj
-        ay -= lw2 * sj
-        J[0, j] = -s
-        J[1, j] = c
-    for k in range(n - 2, -1, -1):  # column k = sum_{j >= k} l_j t_j
-        J[0, k] += J[0, k + 1]
-        J[1, k] += J[1, k + 1]
-    r[0] = rx
-    r[1] = ry
-    jd[0] = ax
-    jd[1] = ay
+    angles(q, cp, sp)
+    _fk(l, cp, cp, sp, True, r)
+    _suffix_jac(l, l, cp, cp, sp, True, J)
+    _jdot_qd(l, cp, cp, sp, True, qd, jd)
 
 
 # ============================================================================ belief regressors

@@ -53,9 +53,7 @@ LogArrays = namedtuple(
 
 #: the loop's own state that crosses samples (and chunks): tau the torque held over the last
 #: period (it gives lambda_k); r, JI, v2, xt, xdt, xm, xdm, g, H scratch
-LoopData = namedtuple(
-    "LoopData", ["tau", "r", "JI", "xt", "xdt", "xm", "xdm", "g", "H", "v2"]
-)
+LoopData = namedtuple("LoopData", ["tau", "r", "JI", "xt", "xdt", "xm", "xdm", "g", "H", "v2"])
 
 
 @jit
