@@ -144,6 +144,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"visforce: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     spatial = is_spatial(scenario.flat())
+    bad_video = cs.check_video_args(args, scenario.values, spatial)
+    if bad_video:
+        return cs.refuse(bad_video)
     if spatial:
         from visforce.spatial.run import run_spatial as run  # noqa: PLC0415 (pinocchio)
     else:
@@ -190,8 +193,18 @@ def cmd_run(args: argparse.Namespace) -> int:
 
             od.claim("figures/animation.gif")
             save_animation(log.data, scenario, out / "figures" / "animation.gif")
+        video_line = ""
+        if getattr(args, "video", False) and len(log.t) > 0 and not interrupted:
+            try:
+                vphase = cs.Phase(scenario.name, enabled=not args.quiet)
+                video_line = cs.write_video(args, od, scenario.values, log, spatial, vphase)
+            except KeyboardInterrupt:  # the partial video is closed: keep it, say so
+                cs.mark_interrupted()
+                interrupted = True
         if not args.quiet:
             print_summary(summary, out)
+            if video_line:
+                print(f"  {video_line}")
         if interrupted:  # 130 wins over a stop status
             od.status = "interrupted"
             return EXIT_INTERRUPTED
@@ -223,7 +236,11 @@ def _interrupted_without_log(od: OutDir, scenario: Any, wall_s: float) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    """``visforce compare``."""
+    """``visforce compare`` (``--plants``: :func:`visforce.plantcompare.cmd_compare_plants`)."""
+    if getattr(args, "plants", False):  # the scenario on the rigid plant and on MuJoCo
+        from visforce.plantcompare import cmd_compare_plants  # noqa: PLC0415
+
+        return cmd_compare_plants(args)
     from visforce.compare import CONTROLLERS, SPATIAL_CONTROLLERS, run_compare  # noqa: PLC0415
 
     names, why = cs.parse_controllers(args.controllers, CONTROLLERS)
@@ -241,27 +258,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"visforce: error: {why}", file=sys.stderr)
         return EXIT_BAD_INPUT
     with open_out(args, "compare", scenario.name) as od:
-        out = od.path
-        t0 = time.perf_counter()
-
-        def on_start(name: str, i: int, n: int) -> None:
-            if not args.quiet:
-                el = time.perf_counter() - t0
-                print(f"[{i + 1}/{n}] {name} (elapsed {el:.1f} s)", file=sys.stderr, flush=True)
-
-        rows = run_compare(
-            scenario, names, out, figures=not args.no_figures, on_start=on_start, claim=od.claim
-        )
-        if not args.quiet:
-            print((out / "compare.md").read_text(), end="")
-            print(f"outputs in {out}")
-        if cs.interrupted() or any(r["status"] == "interrupted" for r in rows):
-            od.status = "interrupted"
-            print("visforce: interrupted; the finished controllers are written", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        ok = any(r["status"] == "completed" for r in rows)
-        od.status = "completed" if ok else "stopped"
-        return EXIT_OK if ok else EXIT_STOPPED
+        rows = run_compare(scenario, names, od.path, figures=not args.no_figures,
+                           on_start=cs.start_printer(args.quiet), claim=od.claim)  # fmt: skip
+        return cs.finish_compare(rows, od.path, od, args.quiet, "controllers")
 
 
 FORCE_HELP = (
@@ -307,6 +306,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="simulated seconds (--set sim.duration=S)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--animate", action="store_true", help="also write figures/animation.gif")
+    r.add_argument("--video", action="store_true", help="also write video.mp4, the camera view")
+    r.add_argument("--video-fps", type=float, default=25.0, help="video frames/s (default 25)")
+    r.add_argument("--video-speed", type=float, default=1.0,
+                   help="simulated seconds per video second (default 1, real time)")  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="print nothing but errors")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser(
@@ -319,6 +322,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="A,B,...",
         help="comma-separated subset of: cheah2010, exact, fixed, no-rotation, arimoto, "
         "naive-image, hybrid-known (default: all)",
+    )
+    c.add_argument(
+        "--plants",
+        action="store_true",
+        help="compare plants instead: the scenario (planar) on the rigid plant, on MuJoCo with "
+        "analytic features and on MuJoCo with rendered features, contact.friction = 0 on each; "
+        "also writes compare.csv (default out/compare-plants-<name>)",
     )
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="as for run")
     c.add_argument("--out", metavar="DIR", help="output folder (default out/compare-<name>)")

@@ -270,3 +270,83 @@ class Phase(_Ticker):
         if self.quiet():
             return None
         return f"{self.label}: {self.text}  elapsed {elapsed:5.1f} s"
+
+
+# --------------------------------------------------------------------------- run --video
+def check_video_args(args: argparse.Namespace, values: dict, spatial: bool) -> str | None:
+    """The refusal message for a bad ``--video-fps`` / ``--video-speed``, or (planar) a camera
+    that cannot be rendered as a MuJoCo camera; None when fine or without ``--video``."""
+    if not getattr(args, "video", False):
+        return None
+    for opt, val in (("--video-fps", args.video_fps), ("--video-speed", args.video_speed)):
+        if not (math.isfinite(val) and val > 0):
+            return f"{opt}: must be a number > 0, got {show(val)}"
+    if args.video_fps > 1000:
+        return f"--video-fps: must be in (0, 1000] frames/s, got {show(args.video_fps)}"
+    if not spatial:
+        from visforce.video import planar_video_scene  # noqa: PLC0415 (mujoco: on request)
+
+        try:
+            planar_video_scene(values)
+        except ValueError as exc:
+            return f"--video: {exc}"
+    return None
+
+
+def write_video(args: argparse.Namespace, od: object, values: dict, log: object,
+                spatial: bool, phase: Phase) -> str:  # fmt: skip
+    """``video.mp4`` (or the ``video.gif`` fallback) in the run's folder; the line to print
+    ("" when a spatial run has no scene function yet: a note on stderr, the exit status kept)."""
+    from visforce import video  # noqa: PLC0415 (mujoco: on request)
+
+    path = od.path / "video.mp4"  # type: ignore[attr-defined]
+    if spatial:
+        try:
+            from visforce.spatial.mujoco_mjcf import spatial_video_scene  # noqa: PLC0415
+        except ImportError:
+            print(
+                "visforce: note: --video of a spatial run needs the spatial MJCF (visforce."
+                "spatial.mujoco_mjcf.spatial_video_scene): no video written",
+                file=sys.stderr,
+            )
+            return ""
+
+    def progress(k: int, n: int) -> None:
+        phase.set(f"writing {path.name} ({k}/{n} frames)")
+
+    od.claim("video.*")  # type: ignore[attr-defined]
+    opts = dict(fps=args.video_fps, speed=args.video_speed, progress=progress)
+    with phase:
+        if spatial:
+            res = video.write_scene_video(spatial_video_scene(values), log, path, **opts)
+        else:
+            res = video.write_run_video(values, log, path, **opts)
+    note = f"; {res.fallback}" if res.fallback else ""
+    return f"video {res.path} ({res.n_frames} frames at {args.video_fps:g} fps{note})"
+
+
+def start_printer(quiet: bool):
+    """``on_start(name, i, n)`` of a comparison: ``[i/n] name (elapsed ...)`` on stderr."""
+    t0 = time.perf_counter()
+
+    def on_start(name: str, i: int, n: int) -> None:
+        if not quiet:
+            el = time.perf_counter() - t0
+            print(f"[{i + 1}/{n}] {name} (elapsed {el:.1f} s)", file=sys.stderr, flush=True)
+
+    return on_start
+
+
+def finish_compare(rows: list[dict], out: Path, od, quiet: bool, what: str) -> int:
+    """Print compare.md and set the folder's status; the exit code of a comparison of ``what``
+    (``"controllers"``, ``"plants"``): 130 when interrupted, 0 when any row completed, else 3."""
+    if not quiet:
+        print((out / "compare.md").read_text(), end="")
+        print(f"outputs in {out}")
+    if interrupted() or any(r["status"] == "interrupted" for r in rows):
+        od.status = "interrupted"
+        print(f"visforce: interrupted; the finished {what} are written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    ok = any(r["status"] == "completed" for r in rows)
+    od.status = "completed" if ok else "stopped"
+    return EXIT_OK if ok else EXIT_STOPPED

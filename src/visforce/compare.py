@@ -16,6 +16,7 @@ overrides, so each run's resolved ``scenario.toml`` records exactly what that co
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -144,26 +145,42 @@ def variant_overrides(name: str, sc: Scenario) -> list[tuple[str, Any]]:
     raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
 
 
-def _failed_row(name: str, status: str, message: str = "") -> dict[str, Any]:
-    return {"name": name, "status": status, "message": message, **{k: None for k in ROW_METRICS}}
+def _failed_row(
+    name: str, status: str, message: str = "", metrics: tuple[str, ...] = ROW_METRICS
+) -> dict[str, Any]:
+    return {"name": name, "status": status, "message": message, **{k: None for k in metrics}}
 
 
-def _run_one(run: Callable, sc: Scenario, name: str, out: Path, claim: Callable) -> dict[str, Any]:
-    """One controller's run and outputs; its row (with the log under ``_log``)."""
+def _run_one(
+    run: Callable,
+    sc: Scenario,
+    name: str,
+    out: Path,
+    claim: Callable,
+    variants: Callable[[str, Scenario], list[tuple[str, Any]]] = variant_overrides,
+    metrics: tuple[str, ...] = ROW_METRICS,
+    progress: Callable[[str], Any] | None = None,
+) -> dict[str, Any]:
+    """One variant's run and outputs; its row (with the log under ``_log``)."""
     try:
-        variant = sc.with_overrides(variant_overrides(name, sc))
-        log, summary = run(variant)
+        variant = sc.with_overrides(variants(name, sc))
+        t0 = time.perf_counter()
+        if progress is None:
+            log, summary = run(variant)
+        else:
+            log, summary = run(variant, progress=progress(name))
+        summary["wall_time_s"] = time.perf_counter() - t0
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failed controller is a row, not the end of the comparison
-        return _failed_row(name, f"error: {type(exc).__name__}: {exc}")
+        return _failed_row(name, f"error: {type(exc).__name__}: {exc}", metrics=metrics)
     d = out / name
     claim(f"{name}/log.npz", f"{name}/scenario.toml", f"{name}/summary.json")
     log.save(d / "log.npz")  # data first, the summary last
     atomic_write_text(d / "scenario.toml", variant.to_toml())
     atomic_write_text(d / "summary.json", json.dumps(summary, indent=2) + "\n")
     row: dict[str, Any] = {"name": name, "status": summary["status"], "message": summary["message"]}
-    row.update({k: summary.get(k) for k in ROW_METRICS})
+    row.update({k: summary.get(k) for k in metrics})
     row["_log"] = log
     return row
 
@@ -175,6 +192,10 @@ def run_compare(
     figures: bool = True,
     on_start: Callable[[str, int, int], None] | None = None,
     claim: Callable[..., None] | None = None,
+    variants: Callable[[str, Scenario], list[tuple[str, Any]]] = variant_overrides,
+    table: Callable[[list[dict[str, Any]], Scenario], str] | None = None,
+    metrics: tuple[str, ...] = ROW_METRICS,
+    progress: Callable[[str], Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Run each controller on the scenario; write compare.json, compare.md, figures.
 
@@ -189,11 +210,21 @@ def run_compare(
     ----------
     claim : callable(*relative paths), optional
         Called before each file is written (``OutDir.claim``: the folder's manifest).
+    variants : callable(name, scenario) -> overrides, optional
+        What makes each name's run of the scenario (default :func:`variant_overrides`, the
+        controllers; :mod:`visforce.plantcompare` passes the plants').
+    table : callable(rows, scenario) -> str, optional
+        compare.md's text (default :func:`markdown_table`).
+    metrics : tuple of str
+        The summary keys each row carries (default :data:`ROW_METRICS`; ``wall_time_s``, the
+        run's seconds, is in every run's ``summary.json``).
+    progress : callable(name) -> callable(t, duration), optional
+        The simulation's progress callback for each run (none by default).
 
     Returns
     -------
     list of dict, one row per controller: ``name``, ``status``, ``message`` and the summary
-    metrics of that run (:data:`ROW_METRICS`, None where the summary lacks one).
+    metrics of that run (``metrics``, None where the summary lacks one).
     """
     if _spatial(sc):
         from visforce.spatial.run import run_spatial as run  # noqa: PLC0415
@@ -208,7 +239,7 @@ def run_compare(
         for i, name in enumerate(names):
             if on_start is not None:
                 on_start(name, i, len(names))
-            row = _run_one(run, sc, name, out, claim)
+            row = _run_one(run, sc, name, out, claim, variants, metrics, progress)
             rows.append(row)
             if row["status"] == "interrupted" or interrupted():  # a Ctrl-C ends the comparison
                 stop = True
@@ -218,15 +249,18 @@ def run_compare(
     except KeyboardInterrupt:
         stop = True
         if len(rows) < len(names):
-            rows.append(_failed_row(names[len(rows)], "interrupted", "interrupted (Ctrl-C)"))
+            rows.append(
+                _failed_row(names[len(rows)], "interrupted", "interrupted (Ctrl-C)", metrics)
+            )
     for row in rows:
         row.pop("_log", None)
     rows += [
-        _failed_row(n, "not run", "the comparison was interrupted") for n in names[len(rows) :]
+        _failed_row(n, "not run", "the comparison was interrupted", metrics)
+        for n in names[len(rows) :]
     ]
     claim("compare.json", "compare.md")
     atomic_write_text(out / "compare.json", json.dumps(rows, indent=2) + "\n")
-    atomic_write_text(out / "compare.md", markdown_table(rows, sc))
+    atomic_write_text(out / "compare.md", (table or markdown_table)(rows, sc))
     if figures and logs and not stop and not _spatial(sc):
         from visforce.analysis.plots import save_compare_figure  # noqa: PLC0415
 
@@ -235,7 +269,8 @@ def run_compare(
     return rows
 
 
-def _f(v: Any, digits: int = 3) -> str:
+def fmt_cell(v: Any, digits: int = 3) -> str:
+    """A table cell: ``v`` to ``digits`` significant digits, ``-`` for None, else ``str(v)``."""
     if v is None:
         return "-"
     try:
@@ -260,9 +295,9 @@ def markdown_table(rows: list[dict[str, Any]], sc: Scenario) -> str:
         status = r["status"] if not r.get("message") else f"{r['status']} ({r['message']})"
         status = status.replace("|", "\\|")  # a message may hold |tau|: keep the table whole
         lines.append(
-            f"| {r['name']} | {status} | {_f(r['image_error_rms_px'])} "
-            f"| {_f(r['image_error_max_px'])} | {_f(r.get('image_settling_time_s'))} "
-            f"| {_f(r['force_error_rms_N'])} | {_f(r['force_error_max_N'])} "
-            f"| {_f(r.get('lambda_min_N'))} | {_f(r['torque_max_Nm'])} |"
+            f"| {r['name']} | {status} | {fmt_cell(r['image_error_rms_px'])} "
+            f"| {fmt_cell(r['image_error_max_px'])} | {fmt_cell(r.get('image_settling_time_s'))} "
+            f"| {fmt_cell(r['force_error_rms_N'])} | {fmt_cell(r['force_error_max_N'])} "
+            f"| {fmt_cell(r.get('lambda_min_N'))} | {fmt_cell(r['torque_max_Nm'])} |"
         )
     return head + "\n".join(lines) + "\n"

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.analysis import monitors
-from visforce.analysis.metrics import lyapunov, summarize
+from visforce.analysis.metrics import contact_metrics, lyapunov, summarize
 from visforce.analysis.monitors import unreachable_time
 from visforce.camera import FeatureBehindCamera
 from visforce.control.baselines import (
@@ -322,7 +322,8 @@ def run(
         The simulator's log plus ``theta_*_true`` (the truth, for analysis), ``V`` (eq. 40) and
         ``V_rhs`` (the right-hand side of eq. 46).
     summary : dict
-        The figures of :func:`visforce.analysis.metrics.summarize`.
+        The figures of :func:`visforce.analysis.metrics.summarize` and of
+        :func:`~visforce.analysis.metrics.contact_metrics` (penetration, slip, lost contact).
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}")
@@ -381,6 +382,7 @@ def run(
     log.data["V"] = V
     log.data["V_rhs"] = rhs
     summary = summarize(log, setup)
+    summary.update(contact_metrics(log, setup))  # penetration, slip, lost contact (not in sweeps)
     summary["complete"] = log.completed
     summary["warnings"] = warnings
     return log, summary

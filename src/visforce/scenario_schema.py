@@ -370,7 +370,11 @@ SCHEMA: dict[str, Field] = {
     "monitors.diverged": _mode("non-finite state, or beyond the two bounds below", "stop"),
     "monitors.diverged_qd_max": _pos("rad/s", "diverged beyond this joint speed", 50.0),
     "monitors.diverged_tau_max": _pos("N m", "diverged beyond this torque", 1000.0),
-    "monitors.contact_lost": _mode("lambda < contact_lambda_min for contact_lost_time", "stop"),
+    "monitors.contact_lost": _mode(
+        "lambda < contact_lambda_min (<= on the one-sided MuJoCo plant, where a tip that left "
+        "reads 0) for contact_lost_time in a row",
+        "stop",
+    ),
     "monitors.contact_lambda_min": _num("N", "contact lost below this force", 0.0),
     "monitors.contact_lost_time": _nonneg("s", "for longer than this", 0.02),
     "monitors.surface_pulls": _mode(

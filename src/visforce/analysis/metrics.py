@@ -16,6 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.analysis.convergence import negative_stretches, safe_rms, settling
+from visforce.analysis.monitors import contact_lost_mask
+from visforce.core import surface as _surface
+from visforce.core.jit import jit
 from visforce.estimators.kinematics import StructuralImageJacobian
 
 if TYPE_CHECKING:
@@ -51,6 +54,102 @@ TABLE_METRICS = (
     "force_within_band_fraction",
     "force_error_final_N",
 )
+
+
+#: the contact figures of :func:`contact_metrics`, in the order of the plant comparison's table
+CONTACT_METRICS = (
+    "penetration_max_m",
+    "penetration_late_max_m",
+    "slip_distance_m",
+    "stick_fraction",
+    "contact_lost_fraction",
+)
+
+#: m/s: an in-contact sample whose |slip speed| is below this sticks (:func:`contact_metrics`)
+STICK_SPEED = 1e-3
+
+
+@jit
+def _normals_along(kind, par, R, out):
+    """``out[k] = d(R[k])``, the surface's unit normal at each point (N, 2)."""
+    for k in range(R.shape[0]):
+        _surface.surface_normal(kind, par, R[k], out[k])
+
+
+def slip_speed(arm: Any, surface: Any, Q: Array, Qd: Array, tip_radius: float = 0.0) -> Array:
+    """The tangential speed of the tool's contact point over the true surface : (N,) m/s.
+
+    ``v_s = t . J_m(q) qd - rho (qd_1 + ... + qd_n)`` with ``t = (-d_y, d_x)`` (the unit
+    normal d at the tool point h(q), turned +90 degrees: the contact's tangential direction, as
+    the MuJoCo plant's tangential force) and ``rho`` the radius of the tip sphere (0 for the
+    rigid plant's point tool): the velocity of the tool's material point at the contact,
+    ``h - rho d``, along t (the sphere turns with the last link at ``sum qd``). Coulomb friction
+    acts against this speed; without contact it is only a tangential speed.
+
+    Parameters
+    ----------
+    arm : PlanarArm (the true arm), surface : Surface (the true surface)
+    Q, Qd : (N, n) rad, rad/s
+    tip_radius : float, m
+    """
+    Q = np.asarray(Q, dtype=float)
+    Qd = np.asarray(Qd, dtype=float)
+    phi = np.cumsum(Q, axis=1)  # absolute link angles
+    w = np.cumsum(Qd, axis=1)  # their rates
+    L = np.asarray(arm.link_lengths, dtype=float)
+    c, s = np.cos(phi) * L, np.sin(phi) * L
+    R = np.ascontiguousarray(np.stack([c.sum(axis=1), s.sum(axis=1)], axis=1))  # h(q)
+    d = np.empty_like(R)
+    _normals_along(surface.kind, surface.params, R, d)
+    vx, vy = -np.sum(s * w, axis=1), np.sum(c * w, axis=1)  # J_m(q) qd
+    return -d[:, 1] * vx + d[:, 0] * vy - tip_radius * w[:, -1]
+
+
+def contact_metrics(log: RunLog, setup: Setup) -> dict[str, float | None]:
+    """Penetration, slip and lost contact of a planar run, from the truth (both plants).
+
+    Keys
+    ----
+    penetration_max_m : m, the deepest the tool point went below the true surface,
+        ``max(0, -psi_dist)`` over the run (``psi_dist = Psi / |grad Psi|``, first order: exact
+        for a plane). The MuJoCo contact's depth (on planar-mujoco its largest is the start-up
+        transient of the first ms); the rigid plant's constraint drift.
+    penetration_late_max_m : m, the same over t >= 0.1 s (the window of lambda_min_N)
+    slip_distance_m : m, the distance the tool's contact point slid over the surface while in
+        contact: ``sum |v_s| dt`` over the samples with the true lambda > 0, ``v_s`` of
+        :func:`slip_speed` (the MuJoCo plant's tip radius, 0 for the rigid plant). On this task
+        the tool is meant to slide: compare it with another plant's run of the same scenario.
+    stick_fraction : the fraction of the in-contact samples with ``|v_s| <`` :data:`STICK_SPEED`
+        (Coulomb friction's sticking; None without contact)
+    contact_lost_fraction : the fraction of the samples at t >= 0.1 s whose contact the
+        ``contact_lost`` monitor's test counts as lost
+        (:func:`visforce.analysis.monitors.contact_lost_mask`: lambda below
+        ``monitors.contact_lambda_min``, at or below it on the one-sided MuJoCo plant), however
+        short (the monitor itself needs ``contact_lost_time`` in a row)
+
+    Every value is None for a run without samples.
+    """
+    t = log.t
+    if len(t) == 0:
+        return {k: None for k in CONTACT_METRICS}
+    plant = setup.plant
+    lam = np.asarray(log["lam"], dtype=float)
+    with np.errstate(all="ignore"):
+        v = slip_speed(plant.arm, plant.surface, log["q"], log["qd"],
+                       float(getattr(plant, "tip_radius", 0.0)))  # fmt: skip
+        touching = lam > 0.0
+        speed = np.abs(v[touching])
+        lw = t >= LAMBDA_WINDOW_START
+        lost = contact_lost_mask(lam, setup)[lw]
+        depth = -np.asarray(log["psi_dist"], dtype=float)
+        out = {
+            "penetration_max_m": max(0.0, float(np.max(depth))),
+            "penetration_late_max_m": max(0.0, float(np.max(depth[lw]))) if lw.any() else None,
+            "slip_distance_m": float(np.sum(speed) * setup.dt),
+            "stick_fraction": float(np.mean(speed < STICK_SPEED)) if speed.size else None,
+            "contact_lost_fraction": float(np.mean(lost)) if lost.size else None,
+        }
+    return {k: _json_value(x) for k, x in out.items()}
 
 
 def _max(a: Array) -> float:

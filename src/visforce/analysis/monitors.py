@@ -5,7 +5,8 @@ Each monitor is ``"stop"``, ``"warn"`` or ``"off"`` (keys ``monitors.*``):
 - ``diverged``: joint speed or torque beyond set bounds (a non-finite state or torque always stops
   the loop itself with this status);
 - ``contact_lost``: lambda below ``contact_lambda_min`` for ``contact_lost_time`` IN A ROW
-  (a sustained pull: a real tool would have lifted off the surface);
+  (a sustained pull: a real tool would have lifted off the surface); on the one-sided MuJoCo
+  plant (``plant.kind = "mujoco"``) lambda at or below it (the tip has left: lambda = 0);
 - ``surface_pulls``: the true lambda < 0 on ``surface_pulls_time`` of the run IN TOTAL (the
   rigid constraint is two-sided, so it can pull where a real surface cannot: the model is no
   longer valid). The time is cumulative because a chattering lambda, negative on many short
@@ -96,6 +97,24 @@ def _structural_jacobians(Q: Array, theta: Array) -> Array:
     return J
 
 
+def one_sided(setup: Setup) -> bool:
+    """Whether the run's plant is the one-sided MuJoCo contact (``plant.kind = "mujoco"``)."""
+    return setup.scenario.values.get("plant", {}).get("kind") == "mujoco"
+
+
+def contact_lost_mask(lam: Array, setup: Setup) -> Array:
+    """(N,) bool: the samples the ``contact_lost`` test counts as lost.
+
+    ``lambda < monitors.contact_lambda_min`` (N) on the rigid, two-sided plant; ``lambda <=
+    contact_lambda_min`` on the one-sided MuJoCo plant, whose normal force is never negative and
+    exactly 0 once the tip has left the surface (with the default minimum 0, ``<`` could never
+    trip there). NaN counts as not lost.
+    """
+    lim = setup.scenario.values["monitors"]["contact_lambda_min"]
+    lam = np.asarray(lam, dtype=float)
+    return lam <= lim if one_sided(setup) else lam < lim
+
+
 # at a tie (two "stop" monitors tripping at one sample) the earlier name here is reported: the
 # alphabetical order the ties always had, with surface_pulls last (a sustained pull is
 # contact_lost, a diverging run that also pulls is diverged)
@@ -139,11 +158,15 @@ def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
     lam = log["lam"]
     if m["contact_lost"] != "off":
         need = _samples(m["contact_lost_time"], setup.dt)
-        k = consecutive_trip(lam < m["contact_lambda_min"], need)
+        k = consecutive_trip(contact_lost_mask(lam, setup), need)
         if k is not None:
+            lim = m["contact_lambda_min"]
             out["contact_lost"] = (
                 k,
-                f"lambda < {m['contact_lambda_min']:g} N for {need * setup.dt:.3g} s in a row "
+                f"lambda <= {lim:g} N for {need * setup.dt:.3g} s in a row (lambda = "
+                f"{lam[k]:.4g} N): the tool left the one-sided surface"
+                if one_sided(setup)
+                else f"lambda < {lim:g} N for {need * setup.dt:.3g} s in a row "
                 f"(lambda = {lam[k]:.4g} N): the surface would have to pull",
             )
     if m["surface_pulls"] != "off":
