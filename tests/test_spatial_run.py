@@ -376,7 +376,8 @@ def test_cli_planar_only_commands_refuse_spatial(tmp_path, capsys, argv):
 
 def test_plot_redraws_a_spatial_run_with_the_spatial_figures(tmp_path):
     """``visforce plot`` on a spatial run folder draws the spatial figures (not the planar ones),
-    refuses --animate, and a spatial compare folder has no compare.png to redraw."""
+    refuses --animate, and redraws a spatial compare folder's compare.png (the tip's image
+    error, the force and the torques of every controller) identically."""
     from visforce.cli import main
 
     d = tmp_path / "run"
@@ -390,5 +391,9 @@ def test_plot_redraws_a_spatial_run_with_the_spatial_figures(tmp_path):
     assert main(["plot", str(d), "--animate", "--quiet"]) == 2
     c = tmp_path / "cmp"
     assert main(["compare", "panda-table", "--set", "sim.duration=0.03", "--controllers",
-                 "cheah2010", "--out", str(c), "--quiet", "--no-figures"]) == 0  # fmt: skip
-    assert main(["plot", str(c), "--quiet"]) == 2
+                 "cheah2010,no-rotation", "--out", str(c), "--quiet"]) == 0  # fmt: skip
+    png = (c / "compare.png").read_bytes()
+    assert png[:4] == b"\x89PNG"
+    (c / "compare.png").unlink()
+    assert main(["plot", str(c), "--quiet"]) == 0
+    assert (c / "compare.png").read_bytes() == png

@@ -261,7 +261,7 @@ def run_compare(
     claim("compare.json", "compare.md")
     atomic_write_text(out / "compare.json", json.dumps(rows, indent=2) + "\n")
     atomic_write_text(out / "compare.md", (table or markdown_table)(rows, sc))
-    if figures and logs and not stop and not _spatial(sc):
+    if figures and logs and not stop:  # spatial logs too: the tip is x[:, :2]
         from visforce.analysis.plots import save_compare_figure  # noqa: PLC0415
 
         claim("compare.png")

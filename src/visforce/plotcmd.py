@@ -157,11 +157,6 @@ def plot_compare(cmp_dir: Path, out_dir: Path) -> Path:
             logs[name] = _load_log(cmp_dir / name / "log.npz")
     if not logs:
         raise PlotError(f"{cmp_dir}: compare.json names no controller with a log.npz")
-    if any("meta" in d for d in logs.values()):
-        raise PlotError(
-            f"{cmp_dir}: a spatial comparison has no compare.png; redraw each run with "
-            f"visforce plot {cmp_dir}/<controller>"
-        )
     return save_compare_figure(logs, out_dir / "compare.png")
 
 
