@@ -240,3 +240,12 @@ def test_ctrl_c_writes_the_finished_rows(tmp_path, monkeypatch):
     with (tmp_path / "compare.csv").open() as f:
         assert [r["status"] for r in csv.DictReader(f)] == ["completed", "interrupted", "not run"]
     assert (tmp_path / "rigid" / "summary.json").is_file()
+
+
+@pytest.mark.parametrize("name", ["planar-mujoco", "panda-table-mujoco"])
+def test_mujoco_timestep_must_divide_the_control_period(name):
+    """round(dt / timestep) steps of timestep a period would let the plant's clock drift."""
+    load_scenario(name, ["plant.timestep=0.00025"])  # 4 steps a period: fine
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(name, ["plant.timestep=0.0003"])
+    assert exc.value.key == "plant.timestep" and "divide" in str(exc.value)

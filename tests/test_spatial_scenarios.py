@@ -7,7 +7,7 @@ import pytest
 from visforce.scenario import ScenarioError, load_scenario
 from visforce.spatial.schema import SPATIAL_SCHEMA
 
-SPATIAL = ["panda-table", "panda-table-affine", "panda-region", "ur5-sphere"]
+SPATIAL = ["panda-table", "panda-table-affine", "panda-region", "ur5-sphere", "panda-table-mujoco"]
 
 
 @pytest.mark.parametrize("name", SPATIAL)

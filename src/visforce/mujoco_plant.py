@@ -264,3 +264,9 @@ class HarnessPlant(MujocoPlant):
     def contact_force(self, q=None, qd=None, tau=None) -> float:  # type: ignore[override]
         """The normal force (N, > 0 pushes the tool along +d) at (q, qd) under tau."""
         return super().contact_force(q, qd, tau)[0]
+
+    def step(self, q, qd, tau, dt, substeps=None):  # type: ignore[override]
+        """:meth:`MujocoPlant.step` at ``plant.timestep``: the loop's ``substeps`` (the rigid
+        plant's RK4 steps, ``sim.substeps``) is not used, as on the spatial MuJoCo plant (the
+        loader checks that the timestep divides the control period)."""
+        return super().step(q, qd, tau, dt, None)

@@ -97,7 +97,15 @@ SCHEMA: dict[str, Field] = {
     "sim.control_rate": _num(
         "Hz", "control and sensor rate (torque held between samples)", 1000.0, low=1.0, high=1e6
     ),
-    "sim.substeps": Field("int", "", "RK4 steps per control period", low=1, high=1000, default=2),
+    "sim.substeps": Field(
+        "int",
+        "",
+        "RK4 steps per control period of the rigid plant (the "
+        "MuJoCo plant steps at plant.timestep)",
+        low=1,
+        high=1000,
+        default=2,
+    ),
     "sim.seed": Field("int", "", "noise seed (numpy Generator)", low=0, high=2**63 - 1, default=0),
     "robot.link_lengths": Field(
         "vector",

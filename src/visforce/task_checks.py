@@ -207,23 +207,7 @@ def check_consistency(v: Mapping[str, Any]) -> None:
         raise ScenarioError("robot.link_masses", f"must have {n} entries (one per link)")
     if v["estimates"]["dynamics"] == "rbf":
         check_neural_dynamics(v)
-    if v["sensors"]["features"] == "rendered" and v["plant"]["kind"] != "mujoco":
-        raise ScenarioError(
-            "sensors.features", "rendered features need the MuJoCo plant (plant.kind = mujoco)"
-        )
-    if v["sensors"]["image_velocity"] == "frames" and v["sensors"]["features"] != "rendered":
-        raise ScenarioError(
-            "sensors.image_velocity",
-            "frames is the rendered features' velocity "
-            "(sensors.features = rendered); use filtered, difference or true",
-        )
-    if v["plant"]["kind"] == "mujoco" and v["contact"]["friction"] != 0.0:
-        raise ScenarioError(
-            "contact.friction",
-            f"{v['contact']['friction']} N s/m: the MuJoCo plant has no viscous tangential "
-            "friction B_t; set contact.friction = 0 (its tangential friction is Coulomb's, "
-            "plant.friction)",
-        )
+    check_mujoco_keys(v)
     if n != 2:
         check_n_links(v)
     cam = true_camera(v)
@@ -446,3 +430,50 @@ def path_warnings(values: Mapping[str, Any]) -> list[dict[str, Any]]:
     if found is None:
         return []
     return [{"monitor": "path_off_surface", "t": found[0], "message": found[2]}]
+
+
+def check_mujoco_keys(v: Mapping[str, Any]) -> None:
+    """The cross-key checks of ``plant.*`` and ``sensors.features``, for planar and spatial
+    scenarios alike: rendered features need the MuJoCo plant, ``frames`` needs rendered
+    features, the MuJoCo plant has no viscous B_t (``contact.friction = 0``) and its
+    ``plant.timestep`` divides the control period (else the plant's time would drift from the
+    controller's: ``round(dt / timestep)`` steps of ``timestep`` each period).
+
+    Raises
+    ------
+    ScenarioError
+        On the key at fault.
+    """
+    p, sens = v["plant"], v["sensors"]
+    if sens["features"] == "rendered" and p["kind"] != "mujoco":
+        raise ScenarioError(
+            "sensors.features", "rendered features need the MuJoCo plant (plant.kind = mujoco)"
+        )
+    if sens["image_velocity"] == "frames" and sens["features"] != "rendered":
+        raise ScenarioError(
+            "sensors.image_velocity",
+            "frames is the rendered features' velocity "
+            "(sensors.features = rendered); use filtered, difference or true",
+        )
+    if p["kind"] != "mujoco":
+        return
+    if v["contact"]["friction"] != 0.0:
+        raise ScenarioError(
+            "contact.friction",
+            f"{v['contact']['friction']} N s/m: the MuJoCo plant has no viscous tangential "
+            "friction B_t; set contact.friction = 0 (its tangential friction is Coulomb's, "
+            "plant.friction)",
+        )
+    dt = 1.0 / v["sim"]["control_rate"]
+    steps = dt / p["timestep"]
+    if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * steps:
+        raise ScenarioError(
+            "plant.timestep",
+            f"{p['timestep']:g} s must divide the control period 1 / sim.control_rate = "
+            f"{dt:g} s into whole steps (it gives {steps:.6g})",
+        )
+    if p["solref"][0] < 2.0 * p["timestep"]:  # MuJoCo would silently clamp it
+        raise ScenarioError(
+            "plant.solref", f"time constant {p['solref'][0]} s is below 2 plant.timestep "
+            f"= {2.0 * p['timestep']} s",
+        )  # fmt: skip

@@ -11,6 +11,9 @@ from typing import Any
 import numpy as np
 
 from visforce.scenario_input import ScenarioError
+from visforce.spatial.belief_kernels import BLOCK
+from visforce.spatial.logcols import check_log_memory, log_columns, row_floats
+from visforce.spatial.regressor import n_theta_d
 from visforce.spatial.schema import arm_info
 from visforce.spatial.world import build_world
 
@@ -86,6 +89,7 @@ def check_world(values: Mapping[str, Any]) -> None:
     if v["sim"]["duration"] * v["sim"]["control_rate"] < 1.0:
         raise ScenarioError("sim.duration", "must last at least one control period")
     w = build_world(v)
+    _check_log_memory(v, w, axes, P, C)
     P_true = w.marker_positions(w.q0)
     for ci, cam in enumerate(w.cameras):
         if not np.all(cam.in_image(P_true)):
@@ -110,3 +114,16 @@ def check_world(values: Mapping[str, Any]) -> None:
             f"the features are not independent at the start (singular values of J "
             f"{sv[-1]:.3g} to {sv[0]:.3g} px/rad)",
         )
+
+
+def _check_log_memory(v: Mapping[str, Any], w: Any, axes: list, P: int, C: int) -> None:
+    """The run's log within the memory budget (:func:`visforce.spatial.logcols.check_log_memory`),
+    its columns sized as the belief sizes its parameter vectors."""
+    p_f = len(axes)
+    if v["estimates"]["normal_model"] == "structural":
+        p_md = 3 + 3 * p_f
+    else:
+        p_md = 3 * (0 if w.rbf_centres is None else int(np.asarray(w.rbf_centres).shape[0]))
+    cols = log_columns(w.n, w.kappa, P, p_f, BLOCK * P * C, p_md, n_theta_d(w.belief_arm, axes))
+    rate = float(v["sim"]["control_rate"])
+    check_log_memory(int(round(v["sim"]["duration"] * rate)), row_floats(cols, w.kappa), rate)

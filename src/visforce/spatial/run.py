@@ -27,7 +27,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.camera import FeatureBehindCamera
 from visforce.runlog import RunLog
+from visforce.spatial.logcols import check_log_memory, log_columns, row_floats
 from visforce.spatial.variants import build_controller
 
 Array = NDArray[np.float64]
@@ -68,19 +70,14 @@ def run_spatial(
     ctrl, plant, ref, sens = setup.controller, world.plant, world.reference, world.sensors
     n, kp, P = world.n, world.kappa, world.n_markers
     dt, N = world.dt, int(round(world.duration / world.dt))
+    th = ctrl.data
+    L = log_columns(n, kp, P, th.th_f.size, th.th_ki.size, th.th_md.size, th.th_d.size)
+    check_log_memory(N, row_floats(L, kp), 1.0 / dt)  # the loader checked it already
     t = np.arange(N) * dt
     X_d, XD_d, XDD_d = ref.sample_many(t)
     LAM_d, _ = ref.force_many(t)
     sens.reset(int(v["sim"]["seed"]))
     ctrl.reset()
-    th = ctrl.data
-    L = {
-        "q": (n,), "qd": (n,), "tau": (n,), "x": (kp,), "xdot": (kp,), "x_meas": (kp,),
-        "xdot_meas": (kp,), "lam": (), "lam_meas": (), "r": (3,), "markers_w": (P, 3),
-        "chain": (n + 3, 3), "s": (n,), "qr_dot": (n,), "R_angle": (), "dF": (), "sbar_Rd": (),
-        "constraint": (), "theta_f_hat": (th.th_f.size,), "theta_ki_hat": (th.th_ki.size,),
-        "theta_md_hat": (th.th_md.size,), "theta_d_hat": (th.th_d.size,),
-    }  # fmt: skip
     log = {k: np.full((N, *shape), np.nan) for k, shape in L.items()}
     q, qd = world.q0.copy(), world.qd0.copy()
     tau_prev = setup.tau_init(q)
@@ -90,7 +87,11 @@ def run_spatial(
     try:
         for k in range(N):
             lam = plant.contact_force(q, qd, tau_prev)
-            x_m, xd_m, lam_m = sens.measure(t[k], q, qd, lam, X_d[k], XD_d[k])
+            try:
+                x_m, xd_m, lam_m = sens.measure(t[k], q, qd, lam, X_d[k], XD_d[k])
+            except FeatureBehindCamera as exc:  # a rendered marker not found (MuJoCo plant)
+                status, message = "feature_lost", f"at t = {t[k]:.4f} s: {exc}"
+                break
             try:
                 tau = ctrl.step(q, qd, x_m, xd_m, lam_m, X_d[k], XD_d[k], XDD_d[k], LAM_d[k])
             except np.linalg.LinAlgError as exc:
@@ -126,6 +127,10 @@ def run_spatial(
                 next_report += 0.1
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted (Ctrl-C) after {k_done} samples"
+    finally:
+        close = getattr(sens, "close", None)  # rendered features: the GL contexts
+        if close is not None:
+            close()
     data: dict[str, Array] = {"t": t[:k_done]}
     for key in L:
         data[key] = log[key][:k_done]

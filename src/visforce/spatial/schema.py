@@ -11,8 +11,8 @@ scenarios keep planar's names where the meaning is the same (``sim.*``, ``noise.
 Sizes that depend on the arm (``robot.start_posture``, ``robot.joint_limits``, ...) are read from
 the URDF, loaded once per file and cached (:func:`arm_info`); a URDF that cannot be loaded is a
 ScenarioError on ``robot.urdf`` whichever key asked first. The truth is ``robot.*``,
-``surface.*``, ``contact.*``, ``camera.*`` and ``markers.offsets``; what the controller believes
-is ``estimates.*`` only (see :func:`visforce.spatial.world.build_world`).
+``surface.*``, ``contact.*``, ``plant.*``, ``camera.*`` and ``markers.offsets``; what the
+controller believes is ``estimates.*`` only (see :func:`visforce.spatial.world.build_world`).
 
 This module imports no Pinocchio at import time (the planar code imports it for hints).
 """
@@ -218,6 +218,17 @@ SPATIAL_SCHEMA: dict[str, Field] = {
     "surface.phase": _num("rad", "sine: phase", 0.0, low=-1e3, high=1e3),
     "contact.friction": _nonneg("N s/m", "tangential viscous contact friction B_t", 1.0),
     "contact.baumgarte": _nonneg("1/s", "Baumgarte constraint stabilisation rate w", 50.0),
+    "plant.kind": _one_of(
+        "the plant: rigid (the bilateral constraint of SPEC 1) or mujoco (a one-sided soft "
+        "contact with Coulomb friction, visforce.spatial.mujoco_plant; plane and sphere "
+        "surfaces)", "rigid", "rigid", "mujoco",
+    ),
+    "plant.solref": Field("vector", "s, -", "mujoco: contact time constant and damping ratio",
+                          length=2, low=0.0, strict_low=True, default=[0.002, 1.0]),
+    "plant.friction": _nonneg("-", "mujoco: Coulomb friction coefficient mu of the tip (0: "
+                              "none)", 0.0),
+    "plant.tip_radius": _pos("m", "mujoco: radius of the tool-tip sphere", 0.005, high=0.1),
+    "plant.timestep": _pos("s", "mujoco: integration step (RK4)", 5e-4, high=0.01),
     # ---------------------------------------------------------------- cameras (truth)
     "camera.model": _one_of(
         "true cameras: pinhole, or affine (each pinhole linearised at the true start tip)",
@@ -392,16 +403,26 @@ SPATIAL_SCHEMA: dict[str, Field] = {
     "sim.duration": _pos("s", "simulated time", 10.0, high=1e5),
     "sim.control_rate": _num("Hz", "control and sensor rate (torque held between samples)",
                              1000.0, low=1.0, high=1e6),
-    "sim.substeps": Field("int", "", "RK4 steps per control period", low=1, high=1000, default=2),
+    "sim.substeps": Field("int", "", "RK4 steps per control period of the rigid plant (the "
+                          "MuJoCo plant steps at plant.timestep)", low=1, high=1000, default=2),
     "sim.seed": Field("int", "", "noise seed (numpy Generator)", low=0, high=2**63 - 1, default=0),
     "noise.enabled": Field("bool", doc="Gaussian sensor noise on or off", default=True),
     "noise.image_sigma": _nonneg("px", "image noise per coordinate", 1.0),
     "noise.force_sigma": _nonneg("N", "force sensor noise", 0.5),
     "noise.force_bias": _num("N", "constant offset of the force sensor (a fault)", 0.0),
     "sensors.image_velocity": _one_of(
-        "measured image velocity: filtered, difference or true", "filtered",
-        "filtered", "difference", "true",
+        "measured image velocity: filtered, difference or true; frames (rendered features "
+        "only: the difference of successive frames, held between them)", "filtered",
+        "filtered", "difference", "true", "frames",
     ),
     "sensors.image_velocity_cutoff": _pos("Hz", "low-pass cut-off of filtered", 20.0),
     "sensors.image_error_cutoff": _nonneg("Hz", "low-pass of x_meas - x_d; 0 = off", 0.0),
+    "sensors.features": _one_of(
+        "the image features: analytic (the projection of the markers plus the image noise) or "
+        "rendered (MuJoCo's camera images, the markers tracked by OpenCV; plant.kind = mujoco)",
+        "analytic", "analytic", "rendered",
+    ),
+    "sensors.frame_rate": _pos("Hz", "rendered features: camera frame rate", 100.0, high=1e4),
+    "sensors.latency_frames": Field("int", "", "rendered features: latency in frames", low=0,
+                                    high=100, default=1),
 }  # fmt: skip

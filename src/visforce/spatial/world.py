@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from visforce.core.camera3 import AffineCamera, PinholeCamera
 from visforce.scenario_input import ScenarioError
 from visforce.spatial.arm import SpatialArm
+from visforce.spatial.mujoco_mjcf import check_plant_keys
 from visforce.spatial.plant import SpatialPlant
 from visforce.spatial.reference import SpatialReference, SurfacePath, stack_features
 from visforce.spatial.schema import IK_TOL
@@ -298,10 +299,16 @@ def build_world(values: Any) -> SpatialWorld:
                    tool_com=com, flange=r["flange"], damping=r["joint_friction"],
                    gravity=r["gravity"])  # fmt: skip
     surface, meta = make_surface(s["kind"], s, "surface.")
-    plant = SpatialPlant(arm, surface, v["contact"]["friction"], v["contact"]["baumgarte"])
+    check_plant_keys(v)
     p0, q0 = _start(v, arm, surface)
 
     pinholes = true_pinholes(v)
+    if v["plant"]["kind"] == "mujoco":  # the same arm, surface, markers on MuJoCo's contact
+        from visforce.spatial.mujoco_plant import world_plant  # noqa: PLC0415 (mujoco: lazy)
+
+        plant: Any = world_plant(v, arm, surface, pinholes)
+    else:
+        plant = SpatialPlant(arm, surface, v["contact"]["friction"], v["contact"]["baumgarte"])
     cameras = pinholes if c["model"] == "pinhole" else [AffineCamera.from_pinhole(cam, p0)
                                                         for cam in pinholes]  # fmt: skip
     markers = np.array([r["tool_offset"], *mk["offsets"]], dtype=float)
@@ -381,6 +388,11 @@ def build_world(values: Any) -> SpatialWorld:
         },
     )  # fmt: skip
     sens = v["sensors"]
+    if v["plant"]["kind"] == "mujoco":
+        from visforce.spatial.rendered import world_sensors  # noqa: PLC0415 (mujoco: lazy)
+
+        world.sensors = world_sensors(v, world, pinholes)
+        return world
     world.sensors = SpatialSensors(
         world.features, world.kappa, dt, noise["image_sigma"] if on else 0.0,
         noise["force_sigma"] if on else 0.0, noise["force_bias"], sens["image_velocity"],
