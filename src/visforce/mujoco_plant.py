@@ -36,12 +36,11 @@ along ``+d`` (into free space), like lambda; the tangential force is the compone
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.mujoco_contact import MujocoContact
 from visforce.mujoco_mjcf import (  # noqa: F401 (planar_mjcf, SINE_CHORD: re-exported)
     SINE_CHORD,
     _check_contact,
@@ -53,7 +52,7 @@ from visforce.surface import Surface
 Array = NDArray[np.float64]
 
 
-class MujocoPlant:
+class MujocoPlant(MujocoContact):
     """The arm on a MuJoCo soft, one-sided contact (the interface of ``ConstrainedPlant``).
 
     Two ways to drive it:
@@ -102,73 +101,34 @@ class MujocoPlant:
         )
         self.marker_rgb = None if marker_rgb is None else tuple(float(c) for c in marker_rgb)
         self.marker_radius = float(marker_radius)
-        self.tip_radius, self.solref, self.solimp, self.friction, self.timestep = _check_contact(
+        self.tip_radius, self.solref, self.solimp, self.friction, timestep = _check_contact(
             tip_radius, solref, solimp, friction, timestep
         )
         self.integrator = integrator
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(self.model)
-        self._probe = mujoco.MjData(self.model)  # for the functional contact_force(q, qd, tau)
-        self._tip_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "tip")
-        self._tip_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "tip")
-        self._f6 = np.zeros(6)
-        mujoco.mj_forward(self.model, self.data)
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.arm.n
-
-    def _vec(self, x: ArrayLike, name: str) -> Array:
-        v = np.array(x, dtype=np.float64).reshape(-1)
-        if v.size != self.arm.n or not np.all(np.isfinite(v)):
-            raise ValueError(f"{name} must have {self.arm.n} finite entries, got {v}")
-        return v
-
-    def _steps(self, dt: float) -> int:
-        dt = float(dt)
-        if not (math.isfinite(dt) and round(dt / self.timestep) >= 1):
-            raise ValueError(f"dt must be >= the timestep {self.timestep} s, got {dt!r}")
-        return round(dt / self.timestep)
+        super().__init__(self.xml, arm.n, timestep)
 
     # ------------------------------------------------------------------ stateful API
-    def reset(self, q: ArrayLike, qd: ArrayLike) -> None:
-        """Set MuJoCo's state to (q rad, qd rad/s), zero torque, time 0, warm start cleared."""
-        q, qd = self._vec(q, "q"), self._vec(qd, "qd")
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:], self.data.qvel[:] = q, qd
-        mujoco.mj_forward(self.model, self.data)
-
     def advance(self, tau: ArrayLike, dt: float, substeps: int | None = None) -> None:
         """Hold the torque tau (n,) N m for dt s: ``round(dt / timestep)`` MuJoCo steps.
 
         ``substeps`` (optional) makes it that many steps of ``dt / substeps`` instead (the
         model's timestep is changed for the call and restored).
         """
-        m, d = self.model, self.data
-        d.qfrc_applied[:] = self._vec(tau, "tau")
         if substeps is None:
-            mujoco.mj_step(m, d, self._steps(dt))
-        else:
-            k = int(substeps)
-            if k < 1:
-                raise ValueError(f"substeps must be >= 1, got {substeps!r}")
-            h = m.opt.timestep
-            m.opt.timestep = float(dt) / k
-            try:
-                mujoco.mj_step(m, d, k)
-            finally:
-                m.opt.timestep = h
+            super().advance(tau, dt)
+            return
+        m, d = self.model, self.data
+        k = int(substeps)
+        if k < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+        d.qfrc_applied[:] = self._vec(tau, "tau")
+        h = m.opt.timestep
+        m.opt.timestep = float(dt) / k
+        try:
+            mujoco.mj_step(m, d, k)
+        finally:
+            m.opt.timestep = h
         mujoco.mj_forward(m, d)
-
-    def state(self) -> tuple[Array, Array]:
-        """(q (n,) rad, qd (n,) rad/s), copies of MuJoCo's state."""
-        return self.data.qpos.copy(), self.data.qvel.copy()
-
-    @property
-    def time(self) -> float:
-        """Simulated time since the last reset, s."""
-        return float(self.data.time)
 
     def step(
         self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, dt: float, substeps: int | None = None
@@ -182,20 +142,9 @@ class MujocoPlant:
         return self.state()
 
     # ------------------------------------------------------------------ contact
-    def _tip_contacts(self, d: mujoco.MjData):
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.efc_address >= 0 and self._tip_geom in (c.geom1, c.geom2):
-                yield i, c
-
     def _force(self, d: mujoco.MjData) -> tuple[float, float]:
-        f = np.zeros(3)
-        for i, c in self._tip_contacts(d):
-            mujoco.mj_contactForce(self.model, d, i, self._f6)
-            fw = c.frame.reshape(3, 3).T @ self._f6[:3]  # on geom2, world frame
-            f += fw if c.geom2 == self._tip_geom else -fw
-        r = d.site_xpos[self._tip_site][:2]
-        dn = self.surface.normal(r)
+        f = self._tip_force(d)
+        dn = self.surface.normal(d.site_xpos[self._tip_site][:2])
         return float(f[:2] @ dn), float(f[0] * -dn[1] + f[1] * dn[0])
 
     def contact_force(
@@ -213,24 +162,7 @@ class MujocoPlant:
             return self._force(self.data)
         if q is None or qd is None or tau is None:
             raise ValueError("contact_force takes no arguments or all of q, qd and tau")
-        d = self._probe
-        mujoco.mj_resetData(self.model, d)
-        d.qpos[:], d.qvel[:] = self._vec(q, "q"), self._vec(qd, "qd")
-        d.qfrc_applied[:] = self._vec(tau, "tau")
-        mujoco.mj_forward(self.model, d)
-        return self._force(d)
-
-    def penetration(self) -> float:
-        """Deepest penetration of the tip sphere into the surface geometry, m (> 0 inside).
-
-        MuJoCo's contact distance (0 without contact); :meth:`constraint_violation` gives the
-        signed clearance of any posture.
-        """
-        return max((-float(c.dist) for _, c in self._tip_contacts(self.data)), default=0.0)
-
-    def in_contact(self) -> bool:
-        """Whether MuJoCo has an active contact on the tip at the current state."""
-        return any(True for _ in self._tip_contacts(self.data))
+        return self._force(self._probe_at(q, qd, tau))
 
     def tip_position(self) -> Array:
         """h(q) : (2,) m, the tool point (the tip sphere's centre) at the current state."""
@@ -266,7 +198,7 @@ class HarnessPlant(MujocoPlant):
         return super().contact_force(q, qd, tau)[0]
 
     def step(self, q, qd, tau, dt, substeps=None):  # type: ignore[override]
-        """:meth:`MujocoPlant.step` at ``plant.timestep``: the loop's ``substeps`` (the rigid
+        """:meth:`MujocoContact.step` at ``plant.timestep``: the loop's ``substeps`` (the rigid
         plant's RK4 steps, ``sim.substeps``) is not used, as on the spatial MuJoCo plant (the
         loader checks that the timestep divides the control period)."""
-        return super().step(q, qd, tau, dt, None)
+        return MujocoContact.step(self, q, qd, tau, dt)

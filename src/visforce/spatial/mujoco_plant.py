@@ -19,21 +19,20 @@ surface's force on the tool, a (3,) world vector orthogonal to d.
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from visforce.mujoco_contact import MujocoContact
 from visforce.mujoco_mjcf import _check_contact
 from visforce.spatial.arm import SpatialArm
 from visforce.spatial.mujoco_mjcf import spatial_mjcf
+from visforce.spatial.plant import arm_energy
 
 Array = NDArray[np.float64]
 
 
-class SpatialMujocoPlant:
+class SpatialMujocoPlant(MujocoContact):
     """A URDF arm whose tool tip presses on a surface through MuJoCo's contact.
 
     The run loop's interface (as :class:`~visforce.spatial.plant.SpatialPlant`):
@@ -79,84 +78,22 @@ class SpatialMujocoPlant:
             solimp=solimp, friction=friction, timestep=timestep, integrator=integrator,
             marker_colors=marker_colors, marker_radius=marker_radius, cameras_xml=cameras_xml,
         )  # fmt: skip
-        self.tip_radius, self.solref, self.solimp, self.friction, self.timestep = _check_contact(
+        self.tip_radius, self.solref, self.solimp, self.friction, timestep = _check_contact(
             tip_radius, solref, solimp, friction, timestep
         )
         self.marker_colors = None if marker_colors is None else np.asarray(marker_colors, float)
         self.marker_radius = float(marker_radius)
         self.contact_friction = np.zeros((3, 3))  # no viscous B_t on MuJoCo's contact
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(self.model)
-        self._probe = mujoco.MjData(self.model)
+        super().__init__(self.xml, arm.n, timestep)
         obj = mujoco.mjtObj
-        self._tip_geom = mujoco.mj_name2id(self.model, obj.mjOBJ_GEOM, "tip")
-        self._tip_site = mujoco.mj_name2id(self.model, obj.mjOBJ_SITE, "tip")
         self.marker_sites: list[int] = []  # site ids of marker0, marker1, ...
         while (k := mujoco.mj_name2id(self.model, obj.mjOBJ_SITE,
                                       f"marker{len(self.marker_sites)}")) >= 0:  # fmt: skip
             self.marker_sites.append(k)
-        self._f6 = np.zeros(6)
-        mujoco.mj_forward(self.model, self.data)
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.arm.n
-
-    def _vec(self, x: ArrayLike, name: str) -> Array:
-        v = np.array(x, dtype=np.float64).reshape(-1)
-        if v.size != self.n or not np.all(np.isfinite(v)):
-            raise ValueError(f"{name} must have {self.n} finite entries, got {v}")
-        return v
-
-    # ------------------------------------------------------------------ state
-    def reset(self, q: ArrayLike, qd: ArrayLike) -> None:
-        """Set MuJoCo's state to (q rad, qd rad/s), zero torque, time 0, warm start cleared."""
-        q, qd = self._vec(q, "q"), self._vec(qd, "qd")
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:], self.data.qvel[:] = q, qd
-        mujoco.mj_forward(self.model, self.data)
-
-    def advance(self, tau: ArrayLike, dt: float) -> None:
-        """Hold tau (n,) N m for dt s: ``round(dt / timestep)`` MuJoCo steps (ValueError when
-        dt is below one timestep)."""
-        dt = float(dt)
-        steps = round(dt / self.timestep) if math.isfinite(dt) else 0
-        if steps < 1:
-            raise ValueError(f"dt must be >= the timestep {self.timestep} s, got {dt!r}")
-        self.data.qfrc_applied[:] = self._vec(tau, "tau")
-        mujoco.mj_step(self.model, self.data, steps)
-        mujoco.mj_forward(self.model, self.data)
-
-    def state(self) -> tuple[Array, Array]:
-        """(q (n,) rad, qd (n,) rad/s), copies of MuJoCo's state."""
-        return self.data.qpos.copy(), self.data.qvel.copy()
-
-    def step(
-        self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, dt: float, substeps: int | None = None
-    ) -> tuple[Array, Array]:
-        """Advance (q, qd) by dt seconds under the held tau; returns new arrays (q, qd).
-
-        ``reset(q, qd)`` then ``advance(tau, dt)``; ``substeps`` (the rigid plant's RK4 count)
-        is accepted and not used: the step is ``timestep``.
-        """
-        self.reset(q, qd)
-        self.advance(tau, dt)
-        return self.state()
 
     # ------------------------------------------------------------------ contact
-    def _tip_contacts(self, d: mujoco.MjData):
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.efc_address >= 0 and self._tip_geom in (c.geom1, c.geom2):
-                yield i, c
-
     def _forces(self, d: mujoco.MjData) -> tuple[float, Array]:
-        f = np.zeros(3)
-        for i, c in self._tip_contacts(d):
-            mujoco.mj_contactForce(self.model, d, i, self._f6)
-            fw = c.frame.reshape(3, 3).T @ self._f6[:3]  # on geom2, world frame
-            f += fw if c.geom2 == self._tip_geom else -fw
+        f = self._tip_force(d)
         dn = self.surface.normal(d.site_xpos[self._tip_site])
         fn = float(f @ dn)
         return fn, f - fn * dn
@@ -175,25 +112,11 @@ class SpatialMujocoPlant:
             return self._forces(self.data)
         if q is None or qd is None or tau is None:
             raise ValueError("contact_forces takes no arguments or all of q, qd and tau")
-        d = self._probe
-        mujoco.mj_resetData(self.model, d)
-        d.qpos[:], d.qvel[:] = self._vec(q, "q"), self._vec(qd, "qd")
-        d.qfrc_applied[:] = self._vec(tau, "tau")
-        mujoco.mj_forward(self.model, d)
-        return self._forces(d)
+        return self._forces(self._probe_at(q, qd, tau))
 
     def contact_force(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> float:
         """lambda : N, MuJoCo's normal force at (q, qd) under tau (the run loop's sensor)."""
         return self.contact_forces(q, qd, tau)[0]
-
-    def penetration(self) -> float:
-        """Deepest penetration of the tip sphere into the surface geometry at the current
-        state, m (> 0 inside; MuJoCo's contact distance; 0 without contact)."""
-        return max((-float(c.dist) for _, c in self._tip_contacts(self.data)), default=0.0)
-
-    def in_contact(self) -> bool:
-        """Whether MuJoCo has an active contact on the tip at the current state."""
-        return any(True for _ in self._tip_contacts(self.data))
 
     def tip_position(self) -> Array:
         """h(q) : (3,) m, the tool point (the tip sphere's centre) at the current state."""
@@ -202,10 +125,7 @@ class SpatialMujocoPlant:
     # ------------------------------------------------------------------ as the rigid plant
     def energy(self, q: ArrayLike, qd: ArrayLike) -> float:
         """Mechanical energy T + U of the arm : J (Pinocchio's; the contact's excluded)."""
-        model, data = self.arm.model, self.arm.data
-        q = np.asarray(q, dtype=float)
-        T = pin.computeKineticEnergy(model, data, q, np.asarray(qd, dtype=float))
-        return float(T + pin.computePotentialEnergy(model, data, q))
+        return arm_energy(self.arm, q, qd)
 
     def constraint_violation(self, q: ArrayLike) -> float:
         """Signed distance ``Psi / |grad Psi|`` : m of the tool point (< 0: penetration)."""

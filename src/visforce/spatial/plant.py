@@ -92,6 +92,15 @@ def _kkt_stage(stage, hs, kind, par, Mu, hb, J6, jd, r, B, Bt, w, tau, X, MM, V,
     return lam
 
 
+def arm_energy(arm: SpatialArm, q: ArrayLike, qd: ArrayLike) -> float:
+    """Mechanical energy T + U of ``arm`` at (q rad, qd rad/s) : J (Pinocchio's kinetic and
+    potential energy; a contact's excluded)."""
+    model, data = arm.model, arm.data
+    q = np.asarray(q, dtype=float)
+    T = pin.computeKineticEnergy(model, data, q, np.asarray(qd, dtype=float))
+    return float(T + pin.computePotentialEnergy(model, data, q))
+
+
 @dataclass
 class SpatialPlant:
     """A URDF arm whose tool point is held on a rigid 3-D surface.
@@ -193,10 +202,7 @@ class SpatialPlant:
 
     def energy(self, q: ArrayLike, qd: ArrayLike) -> float:
         """Mechanical energy T + U : J (Pinocchio's kinetic and potential energy)."""
-        model, data = self.arm.model, self.arm.data
-        q = np.asarray(q, dtype=float)
-        T = pin.computeKineticEnergy(model, data, q, np.asarray(qd, dtype=float))
-        return float(T + pin.computePotentialEnergy(model, data, q))
+        return arm_energy(self.arm, q, qd)
 
     def constraint_violation(self, q: ArrayLike) -> float:
         """``Psi / |grad Psi|`` : m at the tool point (negative: penetration)."""
