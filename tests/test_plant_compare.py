@@ -202,7 +202,7 @@ def test_contact_figures_of_a_log_without_contact():
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["panda-table", "--plants"], "planar plants"),
+        (["panda-table", "--plants", "--set", "plant.tip_radius=-0.01"], "plant.tip_radius"),
         (["planar-mujoco", "--plants", "--controllers", "cheah2010"], "--controllers"),
         (["planar-mujoco", "--plants", "--set", "plant.solref=[0, 1]"], "plant.solref"),
         (["planar-mujoco", "--plants", "--set", "plant.tip_radius=-0.01"], "plant.tip_radius"),
@@ -221,8 +221,8 @@ def test_unknown_plant_rows_are_refused(tmp_path):
         plant_overrides("soft", sc)
     with pytest.raises(ValueError, match="non-empty subset"):
         run_plants(sc, tmp_path, plants=("rigid", "soft"))
-    with pytest.raises(ScenarioError, match="robot.urdf"):
-        run_plants(load_scenario("panda-table"), tmp_path)
+    with pytest.raises(ScenarioError, match="plant.timestep.*mujoco-analytic row"):
+        run_plants(load_scenario("planar", ["plant.timestep=0.002"]), tmp_path)  # rigid: loads
 
 
 def test_ctrl_c_writes_the_finished_rows(tmp_path, monkeypatch):
@@ -249,3 +249,69 @@ def test_mujoco_timestep_must_divide_the_control_period(name):
     with pytest.raises(ScenarioError) as exc:
         load_scenario(name, ["plant.timestep=0.0003"])
     assert exc.value.key == "plant.timestep" and "divide" in str(exc.value)
+
+
+# --------------------------------------------------------------------------- spatial
+def test_spatial_plants_compare(tmp_path):
+    """``--plants`` on a URDF arm: the three rows run; with stiff, frictionless contact and
+    analytic features MuJoCo follows the rigid plant (tip image and lambda), and each row has
+    the contact figures (the rigid plant's penetration is its constraint drift)."""
+    out = tmp_path / "o"
+    rc = main(["compare", "panda-table-mujoco", "--plants", "--set", "sim.duration=0.15",
+               "--set", "noise.enabled=false", "--out", str(out), "--quiet"])  # fmt: skip
+    assert rc == 0
+    rows = {r["name"]: r for r in json.loads((out / "compare.json").read_text())}
+    assert list(rows) == list(PLANTS)
+    assert all(r["status"] == "completed" for r in rows.values())
+    rigid, ana = rows["rigid"], rows["mujoco-analytic"]
+    assert rigid["penetration_max_m"] < 1e-9
+    assert 1e-9 < ana["penetration_late_max_m"] < 1e-5  # a stiff spring: microns at 15 N
+    assert abs(ana["lambda_min_N"] - rigid["lambda_min_N"]) < 0.05
+    assert abs(ana["image_error_max_px"] - rigid["image_error_max_px"]) < 0.01
+    assert abs(ana["slip_distance_m"] - rigid["slip_distance_m"]) < 2e-4
+    with (out / "compare.csv").open() as f:
+        assert [r["name"] for r in csv.DictReader(f)] == list(PLANTS)
+
+
+def test_spatial_one_sided_contact_that_separates_is_contact_lost():
+    """lambda_d = 2 + 5 sin 2t asks for a pull: MuJoCo's tip lets go (lambda exactly 0 for
+    20 ms: ``contact_lost``), the rigid plant pulls (lambda < 0: ``surface_pulls``)."""
+    from visforce.spatial.run import run_spatial
+
+    ov = ["sim.duration=2.6", "noise.enabled=false", "task.force_mean=2", "contact.friction=0",
+          "sensors.features=analytic", "sensors.image_velocity=filtered"]  # fmt: skip
+    _, soft = run_spatial(load_scenario("panda-table-mujoco", ov))
+    _, rigid = run_spatial(load_scenario("panda-table-mujoco", [*ov, "plant.kind=rigid"]))
+    soft_w = {w["monitor"] for w in soft["warnings"]}
+    rigid_w = {w["monitor"] for w in rigid["warnings"]}
+    assert "contact_lost" in soft_w and "surface_pulls" not in soft_w
+    assert soft["lambda_min_N"] == 0.0 and soft["contact_lost_fraction"] > 0.01
+    assert "surface_pulls" in rigid_w and rigid["lambda_min_N"] < -0.5
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.005])
+def test_spatial_slip_speed_is_the_contact_points_velocity(rho):
+    """slip_speed equals the tangential part of a central difference of the tool's material
+    point at the contact (fixed in the flange frame at h - rho d), at random states."""
+    from visforce.spatial.contact import slip_speed
+    from visforce.spatial.world import build_world
+
+    w = build_world(load_scenario("panda-table").values)
+    arm, surf = w.arm, w.surface
+    rng = np.random.default_rng(3)
+    Q = w.q0 + 0.1 * rng.standard_normal((5, w.n))
+    Qd = rng.standard_normal((5, w.n))
+    v = slip_speed(arm, surf, Q, Qd, rho)
+    h = 1e-6
+    for k in range(5):
+        q, qd = Q[k], Qd[k]
+        d = surf.normal(arm.tool_position(q))
+        R0, p0 = arm.flange_pose(q)
+        body = R0.T @ (arm.tool_position(q) - rho * d - p0)  # the material point, flange frame
+
+        def point(qq, body=body):
+            R, p = arm.flange_pose(qq)
+            return R @ body + p
+
+        vc = (point(q + h * qd) - point(q - h * qd)) / (2 * h)
+        np.testing.assert_allclose(v[k], np.linalg.norm(vc - (vc @ d) * d), rtol=1e-6, atol=1e-9)

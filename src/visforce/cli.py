@@ -326,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--plants",
         action="store_true",
-        help="compare plants instead: the scenario (planar) on the rigid plant, on MuJoCo with "
+        help="compare plants instead: the scenario on the rigid plant, on MuJoCo with "
         "analytic features and on MuJoCo with rendered features, contact.friction = 0 on each; "
         "also writes compare.csv (default out/compare-plants-<name>)",
     )

@@ -1,4 +1,5 @@
-"""``visforce compare SCENARIO --plants``: one planar scenario on the rigid plant and on MuJoCo.
+"""``visforce compare SCENARIO --plants``: one scenario (planar or spatial) on the rigid plant
+and on MuJoCo.
 
 Three runs of the same scenario, noise seed, duration and controller, differing only in the plant
 that simulates the truth and in how the tip's image feature is measured:
@@ -40,7 +41,6 @@ from visforce.compare import run_compare
 from visforce.outdir import open_out
 from visforce.runlog import atomic_write_text
 from visforce.scenario import Scenario, ScenarioError, load_scenario
-from visforce.scenario_schema import is_spatial
 from visforce.tables import csv_text
 
 #: The three runs, in the table's order (the first is the reference of the slip difference)
@@ -88,15 +88,9 @@ def check_plants(sc: Scenario) -> None:
     Raises
     ------
     ScenarioError
-        ``robot.urdf`` for a spatial (URDF-arm) scenario (the MuJoCo plant is planar); else the
-        key at fault in the first row whose overrides do not validate, the row named.
+        The key at fault in the first row whose overrides do not validate, the row named
+        (planar and spatial scenarios alike: both have the rigid and the MuJoCo plant).
     """
-    if is_spatial(sc.flat()):
-        raise ScenarioError(
-            "robot.urdf",
-            "'visforce compare --plants' compares the planar plants (rigid and MuJoCo); a "
-            "spatial (URDF-arm) scenario has no MuJoCo plant yet",
-        )
     for name in PLANTS:
         try:
             sc.with_overrides(plant_overrides(name, sc))
@@ -167,7 +161,7 @@ def run_plants(
 
     Parameters
     ----------
-    sc : Scenario, a planar one (:func:`check_plants` refuses the others)
+    sc : Scenario, planar or spatial (:func:`check_plants` refuses one a row cannot run)
     out : Path, the output folder
     figures : bool, write compare.png (the three runs' image error, force error, lambda, torque)
     on_start, claim, progress : as :func:`visforce.compare.run_compare`

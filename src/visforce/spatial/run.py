@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from visforce.camera import FeatureBehindCamera
 from visforce.runlog import RunLog
+from visforce.spatial.contact import contact_lost_warning, contact_metrics
 from visforce.spatial.logcols import check_log_memory, log_columns, row_floats
 from visforce.spatial.variants import build_controller
 
@@ -281,8 +282,10 @@ def summarize_spatial(log: RunLog, world: Any, setup: Any) -> dict[str, Any]:
     ``lyapunov_ratio`` (integral |Vdot - RHS(46)| / integral |RHS|) and ``lyapunov_increases``,
     ``lyapunov_ratio_36`` (the same against RHS(46) + s_bar^T R d_hat, which V_dot equals for
     any R; (36) makes the residual 0) and ``rotation_residual_max`` (max |s_bar^T R d_hat|),
-    ``R_angle_max_deg``, ``torque_max_Nm``, ``constraint_violation_max_m``, ``status``,
-    ``warnings`` (``{"monitor", "t", "message"}`` each, as the planar summary's).
+    ``R_angle_max_deg``, ``torque_max_Nm``, ``constraint_violation_max_m``, the contact figures
+    of :func:`visforce.spatial.contact.contact_metrics` (penetration, slip, lost contact),
+    ``status``, ``warnings`` (``{"monitor", "t", "message"}`` each, as the planar summary's;
+    ``rotation_singular``, ``surface_pulls``, ``contact_lost``).
     """
     from visforce.analysis.metrics import lyapunov_check  # noqa: PLC0415
 
@@ -333,6 +336,9 @@ def summarize_spatial(log: RunLog, world: Any, setup: Any) -> dict[str, Any]:
                 "surface pulls",
             }
         )
+    lost = contact_lost_warning(d, world)
+    if lost is not None:
+        warnings.append(lost)
     if setup.warning:
         warnings.append({"monitor": "features", "t": 0.0, "message": setup.warning})
     return {
@@ -357,6 +363,7 @@ def summarize_spatial(log: RunLog, world: Any, setup: Any) -> dict[str, Any]:
         "lyapunov_increases": None if chk is None else chk["increases"],
         "lyapunov_ratio_36": _finite(None if chk36 is None else chk36["ratio"]),
         "rotation_residual_max": _max(np.abs(d["sbar_Rd"])),
+        **contact_metrics(d, world),
         "noise_enabled": bool(world.values["noise"]["enabled"]),
         "warnings": warnings,
     }
