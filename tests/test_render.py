@@ -235,3 +235,14 @@ def test_malformed_input():
             vr.FeatureCamera(cam, vr.MarkerTracker(COLORS[:1]), rate=0.0)
         with pytest.raises(ValueError, match="latency_frames"):
             vr.FeatureCamera(cam, vr.MarkerTracker(COLORS[:1]), latency_frames=-1)
+
+
+def test_multisamples_is_checked_and_set_on_the_model():
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><camera name="c" pos="0 0 1"/></worldbody></mujoco>'
+    )
+    for bad in (-1, 17, 2.5, True):
+        with pytest.raises(ValueError, match="multisamples"):
+            vr.RenderedCamera(m, "c", 64, 48, multisamples=bad)
+    with vr.RenderedCamera(m, "c", 64, 48, multisamples=0):
+        assert m.vis.quality.offsamples == 0

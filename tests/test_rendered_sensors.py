@@ -83,8 +83,9 @@ def _sensors(v, base, cam, latency=1, rate=100.0, mode="frames", **kw):
                            latency_frames=latency, image_velocity=mode, **kw)  # fmt: skip
 
 
-@pytest.mark.parametrize("tilted", [False, True])
-def test_rendered_features_equal_the_projection_with_latency(motion, tilted):
+@pytest.mark.parametrize(("tilted", "multisamples"), [(False, None), (True, None), (False, 0)])
+def test_rendered_features_equal_the_projection_with_latency(motion, tilted, multisamples):
+    """None: MuJoCo's 4 anti-aliasing samples a pixel; 0 (the scenarios' default): none."""
     v, base, log = motion
     cam = TILTED if tilted else true_camera(v)
     t, q, qd = log["t"], log["q"], log["qd"]
@@ -96,7 +97,7 @@ def test_rendered_features_equal_the_projection_with_latency(motion, tilted):
     dt, rate, lat = t[1] - t[0], 100.0, 1
     per = round(1.0 / (rate * dt))  # samples per frame
     err, xs, xdots = [], [], []
-    with _sensors(v, base, cam, lat, rate) as rs:
+    with _sensors(v, base, cam, lat, rate, multisamples=multisamples) as rs:
         for k in range(len(t)):
             m = rs.measure(t[k], q[k], qd[k], 0.0, x[k], log["xdot"][k], x[k], log["xdot_d"][k])
             s = rs.last_sample
@@ -111,7 +112,8 @@ def test_rendered_features_equal_the_projection_with_latency(motion, tilted):
     # held between frames: the feature changes only where a new frame is delivered
     changed = np.flatnonzero(np.any(xs[1:] != xs[:-1], axis=1)) + 1
     assert set(changed) <= set(range((lat + 1) * per, len(t), per))
-    assert len(changed) >= len(t) // per - lat - 5  # at rest at first: a frame may repeat
+    if multisamples != 0:  # without anti-aliasing a slow marker's centroid moves in steps
+        assert len(changed) >= len(t) // per - lat - 5  # at rest at first: a frame may repeat
     # "frames": the delivered frame's difference with the one before, over 1 / rate
     k = (lat + 3) * per
     assert np.allclose(xdots[k], (xs[k] - xs[k - per]) * rate)

@@ -111,7 +111,7 @@ def build(scenario: Scenario) -> Setup:
         sensors = RenderedSensors(
             plant, arm, cam, dt, image_size=v["camera"]["image_size"],
             frame_rate=v["sensors"]["frame_rate"], latency_frames=v["sensors"]["latency_frames"],
-            **sense,
+            multisamples=v["sensors"]["multisamples"], **sense,
         )  # fmt: skip
     else:
         sensors = Sensors(arm, cam, dt, **sense)

@@ -37,12 +37,16 @@ from typing import NamedTuple
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import cv2  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import ArrayLike, NDArray  # noqa: E402
 
+from visforce.tracking import MarkerTracker, _positive_int  # noqa: E402, F401 (MarkerTracker re-exported)
+
 Array = NDArray[np.float64]
+
+#: the most anti-aliasing samples per pixel RenderedCamera accepts
+MAX_MULTISAMPLES = 16
 
 
 def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
@@ -57,12 +61,6 @@ def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Ren
 
             gl_context.GLContext = GLContext
     return mujoco.Renderer(model, height, width)
-
-
-def _positive_int(value: object, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 def _pinhole(K: ArrayLike, R: ArrayLike, t: ArrayLike) -> tuple[Array, Array, Array]:
@@ -163,13 +161,31 @@ def sphere_image_centre(
 class RenderedCamera:
     """Offscreen renderer of one camera (name or id) of an MjModel, (width, height) px.
 
-    The model's ``vis.global_.offwidth/offheight`` are raised to the size when smaller. Raises
+    ``multisamples`` (optional): the anti-aliasing samples per pixel of the offscreen buffer
+    (MuJoCo's ``vis.quality.offsamples``, set on the model; None keeps the model's, 4 by
+    default). Measured on ``planar-mujoco`` (1280 x 1024, a 4 mm marker): 4 samples, tracked
+    centroids within a mean 0.052 px (max 0.10) of the analytic projection at ~25 ms a frame;
+    0 samples, 0.077 px (max 0.18) at ~4 ms. The model's ``vis.global_.offwidth/offheight``
+    are raised to the size when smaller. Raises
     ValueError for a non-positive size, an unknown camera, or an intrinsic (``sensorsize``)
     camera whose ``resolution`` is not (width, height).
     """
 
-    def __init__(self, model: mujoco.MjModel, camera: str | int, width: int, height: int):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        camera: str | int,
+        width: int,
+        height: int,
+        multisamples: int | None = None,
+    ):
         self.width, self.height = _positive_int(width, "width"), _positive_int(height, "height")
+        if multisamples is not None:
+            if isinstance(multisamples, bool) or not isinstance(multisamples, (int, np.integer)) \
+                    or not 0 <= multisamples <= MAX_MULTISAMPLES:  # fmt: skip
+                raise ValueError(f"multisamples must be a whole number 0..{MAX_MULTISAMPLES}, "
+                                 f"got {multisamples!r}")  # fmt: skip
+            model.vis.quality.offsamples = int(multisamples)  # read when the context is made
         obj = mujoco.mjtObj.mjOBJ_CAMERA
         cid = mujoco.mj_name2id(model, obj, camera) if isinstance(camera, str) else int(camera)
         if not 0 <= cid < model.ncam:
@@ -200,124 +216,6 @@ class RenderedCamera:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-class MarkerTracker:
-    """Finds emissive marker spheres, one colour each, in RGB images.
-
-    Per marker: pixels within ``tol`` of its colour in every channel form the core mask; of its
-    8-connected components the one nearest the marker's previous position (else the largest)
-    is taken; the centroid is weighted by each pixel's coverage ``a = clip((p - b).(c - b) /
-    |c - b|^2, 0, 1)`` (p pixel, c colour, b background) over the component grown by ``pad``
-    px, so anti-aliased edge pixels count by their fraction. It estimates the centroid of the
-    sphere's image (bias: module docstring), in the ``(j, i)`` pixel-centre convention.
-
-    Parameters
-    ----------
-    colors : (P, 3)
-        RGB in [0, 1], as MJCF ``rgba`` (emission 1 and no lighting renders ``255 rgb``).
-    tol : float
-        Core-mask colour distance, max over channels, in [0, 1] units of 255.
-    min_pixels : int
-        Fewer core pixels (e.g. mostly occluded): not found.
-    pad : int, px
-    background : (3,) RGB in [0, 1]
-    reject_border : bool
-        A component touching the image border (truncated centroid) is not found.
-
-    Raises ValueError naming the argument (colours not (P, 3) in [0, 1], tol not in (0, 1], ...).
-    """
-
-    def __init__(
-        self,
-        colors: ArrayLike,
-        tol: float = 0.3,
-        min_pixels: int = 4,
-        pad: int = 2,
-        background: ArrayLike = (0.0, 0.0, 0.0),
-        reject_border: bool = True,
-    ):
-        c = np.asarray(colors, dtype=np.float64)
-        if c.ndim != 2 or c.shape[1] != 3 or c.shape[0] < 1:
-            raise ValueError(f"colors must have shape (P, 3), got {c.shape}")
-        if not np.all(np.isfinite(c)) or np.any(c < 0.0) or np.any(c > 1.0):
-            raise ValueError("colors must be RGB in [0, 1]")
-        b = np.asarray(background, dtype=np.float64)
-        if b.shape != (3,) or np.any(b < 0.0) or np.any(b > 1.0):
-            raise ValueError(f"background must be (3,) RGB in [0, 1], got {b!r}")
-        if not 0.0 < tol <= 1.0:
-            raise ValueError(f"tol must be in (0, 1], got {tol}")
-        if np.any(np.max(np.abs(c - b), axis=1) <= tol):
-            raise ValueError("colors: a marker colour is within tol of the background")
-        self.colors, self.background, self.tol = c * 255.0, b * 255.0, float(tol) * 255.0
-        self.min_pixels = _positive_int(min_pixels, "min_pixels")
-        self.pad = _positive_int(pad, "pad")
-        self.reject_border = bool(reject_border)
-        self._kernel = np.ones((2 * self.pad + 1, 2 * self.pad + 1), np.uint8)
-        self.reset()
-
-    @property
-    def n_markers(self) -> int:
-        return self.colors.shape[0]
-
-    def reset(self, positions: ArrayLike | None = None) -> None:
-        """Forget (or set, (P, 2) px) the previous positions that pick among components."""
-        p = np.full((self.n_markers, 2), np.nan)
-        if positions is not None:
-            p[:] = np.asarray(positions, dtype=np.float64).reshape(self.n_markers, 2)
-        self._prev = p
-
-    def track(self, image: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
-        """Marker centroids in one image.
-
-        Parameters
-        ----------
-        image : (H, W, 3) uint8, RGB (as :meth:`RenderedCamera.render` returns)
-
-        Returns
-        -------
-        x : (P, 2) px
-            Centroids ``(u, v)``, pixel (i, j) centred at (j, i); NaN where not found.
-        found : (P,) bool
-        """
-        img = np.asarray(image)
-        if img.ndim != 3 or img.shape[2] != 3 or img.size == 0 or img.dtype != np.uint8:
-            raise ValueError(f"image must be (H, W, 3) uint8, got {img.shape} {img.dtype}")
-        img = np.ascontiguousarray(img)
-        H, W = img.shape[:2]
-        x, found = np.full((self.n_markers, 2), np.nan), np.zeros(self.n_markers, dtype=bool)
-        for k in range(self.n_markers):
-            c = self.colors[k]
-            lo, hi = np.clip(np.ceil(c - self.tol), 0, 255), np.clip(np.floor(c + self.tol), 0, 255)
-            core = cv2.inRange(img, lo, hi)
-            n, labels, stats, cents = cv2.connectedComponentsWithStats(core, connectivity=8)
-            if n < 2:
-                continue
-            area = stats[1:, cv2.CC_STAT_AREA]
-            if np.all(np.isfinite(self._prev[k])):
-                lab = 1 + int(np.argmin(np.sum((cents[1:] - self._prev[k]) ** 2, axis=1)))
-            else:
-                lab = 1 + int(np.argmax(area))
-            j0, i0, w, h, a = stats[lab]
-            if a < self.min_pixels:
-                continue
-            if self.reject_border and (j0 == 0 or i0 == 0 or j0 + w == W or i0 + h == H):
-                continue
-            p = self.pad
-            i_lo, i_hi = max(i0 - p, 0), min(i0 + h + p, H)
-            j_lo, j_hi = max(j0 - p, 0), min(j0 + w + p, W)
-            region = cv2.dilate((labels[i_lo:i_hi, j_lo:j_hi] == lab).view(np.uint8), self._kernel)
-            d = img[i_lo:i_hi, j_lo:j_hi].astype(np.float64) - self.background
-            cb = c - self.background
-            cov = np.clip(d @ cb / float(cb @ cb), 0.0, 1.0)
-            resid = np.linalg.norm(d - cov[..., None] * cb, axis=2)
-            wgt = np.where((region > 0) & (resid <= self.tol), cov, 0.0)
-            s = wgt.sum()
-            ii, jj = np.mgrid[i_lo:i_hi, j_lo:j_hi]
-            x[k] = ((wgt * jj).sum() / s, (wgt * ii).sum() / s)
-            found[k] = True
-            self._prev[k] = x[k]
-        return x, found
 
 
 class FeatureSample(NamedTuple):

@@ -49,11 +49,11 @@ from visforce.control.base import Measurement  # noqa: E402
 from visforce.render import (  # noqa: E402
     FeatureCamera,
     FeatureSample,
-    MarkerTracker,
     RenderedCamera,
     camera_to_mjcf,
 )
 from visforce.sensors import VELOCITY_SOURCES, Sensors  # noqa: E402
+from visforce.tracking import MarkerTracker, WindowTracker  # noqa: E402
 
 Array = NDArray[np.float64]
 
@@ -142,7 +142,11 @@ class RenderedSensors:
     frame_rate : float, Hz
     latency_frames : int, >= 0
     camera_name : str
-    tracker : MarkerTracker, optional (default: one marker of the plant's ``marker_rgb``)
+    tracker : MarkerTracker or WindowTracker, optional (default: a WindowTracker of one marker
+        of the plant's ``marker_rgb``: the whole-image result, ~20x faster)
+    multisamples : int, optional
+        Anti-aliasing samples per pixel (:class:`~visforce.render.RenderedCamera`; None: the
+        model's).
     """
 
     def __init__(
@@ -157,7 +161,8 @@ class RenderedSensors:
         latency_frames: int = 1,
         image_velocity: str = "frames",
         camera_name: str = CAMERA_NAME,
-        tracker: MarkerTracker | None = None,
+        tracker: MarkerTracker | WindowTracker | None = None,
+        multisamples: int | None = None,
         **sensor_options,
     ) -> None:
         if image_velocity not in RENDERED_VELOCITY_SOURCES:
@@ -178,7 +183,7 @@ class RenderedSensors:
                 or latency_frames < 0:  # fmt: skip
             raise ValueError(f"latency_frames must be an integer >= 0, got {latency_frames!r}")
         if tracker is None:
-            tracker = MarkerTracker([plant.marker_rgb])
+            tracker = WindowTracker(MarkerTracker([plant.marker_rgb]))
         if tracker.n_markers != 1:
             raise ValueError(f"tracker must track 1 marker, got {tracker.n_markers}")
         self.image_velocity = image_velocity
@@ -190,7 +195,10 @@ class RenderedSensors:
         self.model = model
         self._data = mujoco.MjData(model)
         self.features = FeatureCamera(
-            RenderedCamera(model, camera_name, W, H), tracker, frame_rate, latency_frames
+            RenderedCamera(model, camera_name, W, H, multisamples),
+            tracker,
+            frame_rate,
+            latency_frames,
         )
         self.last_sample: FeatureSample | None = None
 

@@ -317,6 +317,15 @@ SCHEMA: dict[str, Field] = {
     "sensors.latency_frames": Field(
         "int", "", "rendered features: latency in frames", low=0, high=100, default=1
     ),
+    "sensors.multisamples": Field(
+        "int",
+        "",
+        "rendered features: anti-aliasing samples per pixel (0: none, a marker's "
+        "centroid within ~0.08 px; 4: ~0.05 px at ~6x the render time)",
+        low=0,
+        high=16,
+        default=0,
+    ),
     "controller.kind": _one_of(
         "control law, or a baseline",
         "cheah2010",

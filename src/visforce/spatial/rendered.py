@@ -33,10 +33,11 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import ArrayLike, NDArray  # noqa: E402
 
-from visforce.render import FeatureCamera, MarkerTracker, RenderedCamera  # noqa: E402
+from visforce.render import FeatureCamera, RenderedCamera  # noqa: E402
 from visforce.rendered_sensors import FeatureLost  # noqa: E402
 from visforce.spatial.reference import stack_features  # noqa: E402
 from visforce.spatial.sensors import SpatialSensors  # noqa: E402
+from visforce.tracking import MarkerTracker, WindowTracker  # noqa: E402
 
 Array = NDArray[np.float64]
 
@@ -44,61 +45,6 @@ FEATURE_MODES = ("analytic", "rendered")
 VELOCITY_MODES = ("filtered", "difference", "true", "frames")
 
 __all__ = ["FEATURE_MODES", "FeatureLost", "SpatialRenderedSensors", "VELOCITY_MODES"]
-
-
-class WindowTracker:
-    """A :class:`~visforce.render.MarkerTracker` that looks first in a window of the image: the
-    box of the markers' previous positions grown by ``margin`` px. Where a marker is not found
-    there (or touches the window's edge inside the image), the whole image is tracked, so the
-    result is the whole-image tracker's whenever the window holds every marker's component
-    (it is ~20x faster on a 1280 x 960 image). The interface FeatureCamera uses: ``track``,
-    ``reset``, ``n_markers``.
-    """
-
-    def __init__(self, tracker: MarkerTracker, margin: int = 24) -> None:
-        if isinstance(margin, bool) or not isinstance(margin, int) or margin < 1:
-            raise ValueError(f"margin must be a positive whole number of px, got {margin!r}")
-        self.inner, self.margin = tracker, margin
-        self.reset()
-
-    @property
-    def n_markers(self) -> int:
-        return self.inner.n_markers
-
-    def reset(self, positions: ArrayLike | None = None) -> None:
-        """Forget (or set, (P, 2) px) the previous positions."""
-        self.inner.reset(positions)
-        self._prev = self.inner._prev.copy()
-
-    def track(self, image: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
-        """As :meth:`MarkerTracker.track`: (P, 2) px centroids (NaN: not found), (P,) found."""
-        img = np.asarray(image)
-        H, W = img.shape[:2]
-        if np.all(np.isfinite(self._prev)):
-            lo = np.floor(self._prev.min(axis=0)).astype(int) - self.margin
-            hi = np.ceil(self._prev.max(axis=0)).astype(int) + self.margin + 1
-            j0, i0 = max(lo[0], 0), max(lo[1], 0)
-            j1, i1 = min(hi[0], W), min(hi[1], H)
-            if j1 - j0 > 2 and i1 - i0 > 2:
-                off = np.array([j0, i0], dtype=float)
-                self.inner.reset(self._prev - off)
-                x, found = self.inner.track(img[i0:i1, j0:j1])
-                x = x + off
-                inner_edge = (j0 > 0, i0 > 0, j1 < W, i1 < H)
-                if np.all(found) and not self._at_edge(x, (j0, i0, j1, i1), inner_edge):
-                    self._prev = x.copy()
-                    return x, found
-        self.inner.reset(self._prev)
-        x, found = self.inner.track(img)
-        self._prev = np.where(found[:, None], x, self._prev)
-        return x, found
-
-    def _at_edge(self, x: Array, box: tuple, inner_edge: tuple) -> bool:
-        """Whether a centroid lies within 2 marker sizes of a window edge inside the image."""
-        j0, i0, j1, i1 = box
-        m = 0.5 * self.margin
-        near = (x[:, 0] < j0 + m, x[:, 1] < i0 + m, x[:, 0] > j1 - m, x[:, 1] > i1 - m)
-        return any(bool(np.any(n)) and e for n, e in zip(near, inner_edge, strict=True))
 
 
 class SpatialRenderedSensors:
@@ -138,6 +84,7 @@ class SpatialRenderedSensors:
         image_velocity_cutoff: float = 20.0,
         image_error_cutoff: float = 0.0,
         seed: int = 0,
+        multisamples: int | None = None,
     ) -> None:
         if features not in FEATURE_MODES:
             raise ValueError(f"features must be one of {FEATURE_MODES}, got {features!r}")
@@ -168,6 +115,7 @@ class SpatialRenderedSensors:
                     raise ValueError(f"plant's model has no camera 'camera{c}' (cameras_xml)")
             self._colors = np.asarray(colors, dtype=float)
         self.mode, self.frame_rate, self.latency_frames = features, frame_rate, latency_frames
+        self.multisamples = multisamples
         self.image_velocity, self.kappa, self.P, self.C = image_velocity, 2 * P * C, P, C
         self._true_features = true_features
         self._cur = (np.zeros(self.kappa), np.zeros(self.kappa))
@@ -194,7 +142,7 @@ class SpatialRenderedSensors:
         fcs = []
         for c, cam in enumerate(self.cameras):
             W, H = (int(s) for s in cam.image_size)
-            rc = RenderedCamera(self.model, f"camera{c}", W, H)
+            rc = RenderedCamera(self.model, f"camera{c}", W, H, self.multisamples)
             tracker = WindowTracker(MarkerTracker(self._colors))
             fcs.append(FeatureCamera(rc, tracker, self.frame_rate, self.latency_frames))
         self.feature_cameras = fcs
@@ -302,4 +250,5 @@ def world_sensors(v, world, pinholes: list) -> SpatialRenderedSensors:
         force_sigma=noise["force_sigma"] if on else 0.0, force_bias=noise["force_bias"],
         image_velocity_cutoff=s["image_velocity_cutoff"],
         image_error_cutoff=s["image_error_cutoff"], seed=v["sim"]["seed"],
+        multisamples=s["multisamples"],
     )  # fmt: skip
