@@ -10,12 +10,15 @@ Prints, in one run, the figures of issues 5 and 9 and their ratios:
    no implementation can skip);
 2. ``visforce run planar --no-figures``, whole process (import, compile-cache load, run, analysis,
    files);
-3. ``visforce sweep planar --runs N`` (10 s each), whole process, 1 and 2 workers;
+3. ``visforce sweep planar --runs N`` (10 s each), whole process, 1 and 2 workers; and the
+   batch path's phases of one row (CPU time, one thread: what a sweep's per-run Python costs
+   beside the compiled loop);
 4. one controller step called from Python: FastController against Cheah2010Controller, and one
    plant period: FastPlant against ConstrainedPlant.step.
 
-Goals (issues 5 and 9, this 2-core machine): (1) planar <= 20 ms and within 3x of the floor,
-planar3 <= 30 ms; (2) <= 1.0 s; (3) <= 30 s for N = 1000; (4) medians <= 10 us each.
+Goals (issues 5, 9 and 13, this 2-core machine): (1) planar <= 20 ms and within 3x of the floor,
+planar3 <= 30 ms; (2) <= 1.0 s; (3) <= 30 s for N = 1000 (issue 13: <= 60 s for N = 10000);
+(4) medians <= 10 us each.
 """
 
 from __future__ import annotations
@@ -64,6 +67,43 @@ def _process(cmd: list[str], repeat: int) -> float:
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         ts.append(time.perf_counter() - t)
     return statistics.median(ts)
+
+
+def _batch_phases(runs: int) -> dict[str, float]:
+    """Median CPU ms of each phase of a batch row (:func:`visforce.fast.batch.summary_of`'s
+    steps, one thread, ``runs`` seeds of ``planar`` after 3 warm-up rows)."""
+    from visforce.analysis.metrics import summarize  # noqa: PLC0415
+    from visforce.experiment import judge, planned_duration  # noqa: PLC0415
+    from visforce.fast.batch import CHUNK_S as BATCH_CHUNK_S  # noqa: PLC0415
+    from visforce.fast.batch import KEPT  # noqa: PLC0415
+    from visforce.fast.loop import advance, finish, prepare  # noqa: PLC0415
+
+    base = load_scenario("planar")
+    names = ("scenario", "build", "prepare", "compiled loop", "monitors", "summary")
+    times: dict[str, list[float]] = {k: [] for k in names}
+    buffers: dict = {}
+    clock = time.thread_time
+    for seed in range(runs + 3):
+        t = [clock()]
+        sc = base.with_overrides([("sim.seed", seed)])
+        t.append(clock())
+        setup = build(sc)
+        t.append(clock())
+        duration, unreachable = planned_duration(setup)
+        chunk = max(1, int(round(BATCH_CHUNK_S / setup.dt)))
+        p = prepare(setup, duration, chunk, columns=KEPT, buffers=buffers)
+        t.append(clock())
+        advance(p)
+        t.append(clock())
+        log = finish(p, setup)
+        judge(log, setup, unreachable)
+        t.append(clock())
+        summarize(log, setup)
+        t.append(clock())
+        if seed >= 3:
+            for k, a, b in zip(names, t[:-1], t[1:], strict=True):
+                times[k].append(b - a)
+    return {k: statistics.median(v) * 1e3 for k, v in times.items()}
 
 
 def main() -> None:
@@ -124,6 +164,12 @@ def main() -> None:
                 tw = _process(cmd, 1)
             print(f"3. visforce sweep planar --runs {n} --workers {workers}: {tw:.1f} s "
                   f"({tw / n * 1e3:.1f} ms a run; goal <= 30 s for 1000)")  # fmt: skip
+
+    phases = _batch_phases(50)
+    python_ms = sum(v for k, v in phases.items() if k != "compiled loop")
+    listed = ", ".join(f"{k} {v:.2f}" for k, v in phases.items())
+    print(f"3. batch row phases (CPU ms, one thread): {listed} -> Python {python_ms:.1f} ms "
+          f"beside the loop's {phases['compiled loop']:.1f} ms")  # fmt: skip
 
     # 4. controller step
     su = build(sc)

@@ -20,6 +20,7 @@ from visforce.control.cheah2010 import (
     InitialEstimates,
 )
 from visforce.core import law as L
+from visforce.core.law_planar import law_step
 from visforce.core.planar import n_theta_d
 from visforce.surface import PlaneSurface
 
@@ -54,7 +55,7 @@ def _state(n, rng):
 
 def _step(c, args):
     tau = np.empty(c.n)
-    code = L.law_step(c.model, c.data, *args, tau)
+    code = law_step(c.model, c.data, *args, tau)
     return code, tau
 
 
@@ -155,7 +156,7 @@ def test_python_path_equals_compiled(mu):
         args = _state(3, rng)
         _, ta = _step(a, args)
         tb = np.empty(3)
-        L.law_step.py_func(b.model, b.data, *args, tb)
+        law_step.py_func(b.model, b.data, *args, tb)
         np.testing.assert_allclose(ta, tb, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(a.theta_d, b.theta_d, rtol=1e-13)
 

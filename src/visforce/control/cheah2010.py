@@ -1,12 +1,13 @@
 """The adaptive vision and force tracking controller of Cheah et al. (2010), eqs. (19)-(38).
 
 The law itself - one control period, as corrected in SPEC sections 4 and 8 - lives in one place,
-:func:`visforce.core.law.law_step` (read its module docstring for the equations). This module
-holds what a user configures - :class:`Gains`, :class:`ControllerOptions` (including the
-redundancy term psi of (23)), :class:`InitialEstimates` - and :class:`Cheah2010Controller`, the
-object the simulator steps: a thin wrapper that packs them once into the law's immutable model
-(:func:`law_model`) and its state (:class:`~visforce.core.law.LawData`), and calls the compiled
-law at each :meth:`Cheah2010Controller.step`. The controller never reads the plant's truth.
+:func:`visforce.core.law_planar.law_step` (read :mod:`visforce.core.law`'s docstring for the
+equations). This module holds what a user configures - :class:`Gains`,
+:class:`ControllerOptions` (including the redundancy term psi of (23)),
+:class:`InitialEstimates` - and :class:`Cheah2010Controller`, the object the simulator steps: a
+thin wrapper that packs them once into the law's immutable model (:func:`law_model`) and its
+state (:class:`~visforce.core.law.LawData`), and calls the compiled law at each
+:meth:`Cheah2010Controller.step`. The controller never reads the plant's truth.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from visforce.control.base import Measurement, Reference
 from visforce.core import law as _law
 from visforce.core.jit import entry
+from visforce.core.law_planar import law_step
 from visforce.core.planar import n_theta_d
 from visforce.estimators.kinematics import (
     CameraImageJacobian,
@@ -294,7 +296,7 @@ def law_entry(model: _law.LawModel, data: _law.LawData):
     """The law's compiled entry point for this model's argument types (see
     :func:`visforce.core.jit.entry`)."""
     z2, zn = np.zeros(2), np.zeros(model.n)
-    return entry(_law.law_step, (model, data, zn, zn, z2, z2, 0.0, z2, z2, z2, 0.0, zn))
+    return entry(law_step, (model, data, zn, zn, z2, z2, 0.0, z2, z2, z2, 0.0, zn))
 
 
 def _vec(a: ArrayLike) -> Array:

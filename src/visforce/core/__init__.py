@@ -27,8 +27,8 @@ Modules
 :mod:`~visforce.core.plant`           the KKT solve (any task dimension), RK4
 :mod:`~visforce.core.belief`          the RBF and known-camera belief models
 :mod:`~visforce.core.law_model`       the law's Model/Data (:data:`LawModel`, :data:`LawData`)
-:mod:`~visforce.core.law`             one period of the paper's law (any n, m, kappa): its stages,
-                                      :func:`law_step` (the planar belief compiled in)
+:mod:`~visforce.core.law`             one period of the paper's law (any n, m, kappa): its stages
+:mod:`~visforce.core.law_planar`      the planar belief and :func:`law_step` (one whole period)
 :mod:`~visforce.core.law_rotation`    the rotation R of (36)-(38)
 :mod:`~visforce.core.law_qrdd`        qr_ddot (24), step 7
 :mod:`~visforce.core.neural_dynamics` the RBF dynamics regressor of eq. (57)

@@ -13,10 +13,11 @@ The known-camera model (the best-case baselines' belief when the camera is tilte
 ``J_hat(q) = J_I(h(q; l)) J_m(q; l)``, with no parameters, its rate a central difference.
 
 These kernels are the one home of that mathematics: the last four functions dispatch on the
-law's model kind codes (structural, RBF, camera) for :func:`visforce.core.law.law_step` (at the q
-whose angle cache the law holds in ``data.cp``, ``data.sp``), and the
-Python classes of :mod:`visforce.estimators` (used to fit initial weights and by the analysis)
-wrap the others. The structural models of Sec. IV live in :mod:`visforce.core.planar`.
+law's model kind codes (structural, RBF, camera) for
+:func:`visforce.core.law_planar.law_step` (at the q whose angle cache the law holds in
+``data.cp``, ``data.sp``), and the Python classes of :mod:`visforce.estimators` (used to fit
+initial weights and by the analysis) wrap the others. The structural models of Sec. IV live in
+:mod:`visforce.core.planar`.
 """
 
 from __future__ import annotations

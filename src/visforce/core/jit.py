@@ -1,4 +1,4 @@
-"""The one compilation decorator of the compiled core.
+"""The compilation decorators of the compiled core.
 
 Every kernel of :mod:`visforce.core` is compiled by :data:`jit` (Numba ``njit``, cached on disk,
 no GIL, NumPy error semantics: a division by zero gives inf/NaN, never an exception, so that a
@@ -8,14 +8,24 @@ runtime (``_nrt=False``). The kernels allocate nothing - every output and work a
 model or data namedtuple cost no reference counting: measured on the 2-core development
 machine, one period of the law went from ~6 us to ~0.6 us. The price: a kernel cannot allocate
 or copy with ``a[:] = b`` (use :func:`visforce.core.linalg.copyto`); Numba refuses such code
-at compile time ("NRT required but not enabled"). ``NUMBA_DISABLE_JIT=1`` in the
-environment runs the very same functions as plain Python: the readable path for debugging
-(set it before ``visforce`` is imported).
+at compile time ("NRT required but not enabled").
+
+A kernel too large to inline with Numba's ``inline="always"`` (which types and lowers the callee
+again at every call site: the law's stages inlined so made the first compilation of the
+compiled loop ~160 s instead of ~55 s) is a *stage* (:data:`jit_stage`): compiled once, then
+inlined by LLVM into each compiled caller. A plain call would pass every namedtuple argument
+flattened, one machine argument per array member (7 for a vector, 9 for a matrix: ~870 for the
+law's model and data) at every call; for the law's five stages that was ~1.7 us a period, a
+10 s planar run 37 ms instead of 20 ms (measured on the 2-core development machine).
+
+``NUMBA_DISABLE_JIT=1`` in the environment runs the very same functions as plain Python: the
+readable path for debugging (set it before ``visforce`` is imported).
 """
 
 from __future__ import annotations
 
 import numba as nb
+from numba._dispatcher import compute_fingerprint
 
 #: the decorator of every compiled kernel
 jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
@@ -23,18 +33,55 @@ jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 #: the same, inlined into its callers at compile time (small helpers on the hot path)
 jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
 
+#: a stage of a kernel (e.g. :func:`visforce.core.law.law_begin`): compiled once as a function of
+#: its own, then inlined by LLVM into each compiled caller (``forceinline``); callable from
+#: Python as any kernel (the pure-Python path of ``py_func`` calls the stages so)
+jit_stage = nb.njit(
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    forceinline=True,
+    no_cfunc_wrapper=True,
+    _nrt=False,
+)
+
+
+#: compiled entry points by (kernel, the argument types' fingerprints): see :func:`entry`
+_ENTRIES: dict = {}
+
+
+def fingerprint(value) -> bytes | None:
+    """Numba's type fingerprint of ``value`` (bytes; equal fingerprints, equal Numba types: the
+    key its dispatcher looks types up by, computed in C), or None for a value it has none for."""
+    try:
+        return compute_fingerprint(value)
+    except (TypeError, ValueError, NotImplementedError):
+        return None
+
 
 def entry(kernel, args: tuple):
     """The compiled entry point of ``kernel`` for exactly the types of ``args``.
 
     Calling it skips the dispatcher's type resolution, which for the model and data namedtuples
-    costs microseconds a call (~2.5 us for the plant's, ~6 us for the law's, measured on the
-    2-core development machine); the caller guarantees the argument types never change (the
-    public one-call objects :class:`~visforce.fast.FastController` and
-    :class:`~visforce.fast.FastPlant` hold their arrays). Under ``NUMBA_DISABLE_JIT=1`` the
-    kernel is a plain function and is returned as it is.
+    costs microseconds a call (~2.5 us for the plant's, ~6 us for the law's, ~30 us for the
+    compiled loop's arguments, measured on the 2-core development machine); the caller
+    guarantees the argument types never change (the public one-call objects
+    :class:`~visforce.fast.FastController` and :class:`~visforce.fast.FastPlant` hold their
+    arrays). Under ``NUMBA_DISABLE_JIT=1`` the kernel is a plain function and is returned as it
+    is.
+
+    The entry points are kept by the types' fingerprints (Numba's own C key of a value's type,
+    the one its dispatcher looks types up by): finding the types with ``numba.typeof`` costs
+    ~1.3 ms for the compiled loop's ~180 arrays and ~0.9 ms for the law's, once per run of a
+    sweep; the fingerprints ~25 us.
     """
     compile_ = getattr(kernel, "compile", None)
     if compile_ is None:
         return kernel
-    return compile_(tuple(nb.typeof(a) for a in args))
+    key = (kernel, tuple((type(a), fingerprint(a)) for a in args))
+    found = _ENTRIES.get(key)
+    if found is None:
+        found = compile_(tuple(nb.typeof(a) for a in args))
+        if all(f is not None for _, f in key[1]):
+            _ENTRIES[key] = found
+    return found

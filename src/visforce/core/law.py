@@ -10,19 +10,24 @@ simulation engines and :class:`~visforce.spatial.controller.SpatialController` c
 A period has three stages around the controller's *belief* (its Jacobians and regressors,
 evaluated from the measured q, qd and the current estimates only; never the plant's truth):
 
-- the belief fills ``Jh`` (kappa, n), ``Jmh`` (m, n), ``d_hat`` (m,), ``Yf``, ``Ymd``, ``Yki``;
+- the belief fills ``Jh`` (kappa, n), ``Jmh`` (m, n), ``d_hat`` (m,), ``Yf``, ``Ymd``, ``Yki``
+  (planar: :mod:`visforce.core.law_planar`);
 - :func:`law_begin`: steps 1-6 below and the update laws' rates;
 - (directional qr_ddot only) the belief fills the rates ``Jhd``, ``Jmd`` including the
   estimates' own rates; :func:`law_qr_ddot`: step 7;
 - the belief fills ``Yd`` at (q, qd, qr_dot, qr_ddot); :func:`law_end`: steps 8-9.
 
-The stages are compiled functions of their own, not inlined into their callers: inlined, the
-general law made the first compilation of the compiled loop take ~160 s (and as much again for
-each other model signature); as calls it takes ~55 s, at the price of passing the model and data
-tuples (one 10 s planar run 37 ms instead of 20 ms; measured on the 2-core development machine).
-
-:func:`law_step` is the whole period for the planar belief, compiled into one kernel; a spatial
-arm's belief runs in Python (Pinocchio) between the compiled stages.
+The stages are compiled once each and inlined by LLVM into their compiled callers
+(:data:`~visforce.core.jit.jit_stage`). Numba's own inlining (``inline="always"``) types and
+lowers a stage again at every call site: the first compilation of the compiled loop took ~160 s.
+Plain calls compile in ~55 s but pass the model and data namedtuples flattened, one machine
+argument per array member (~870 for :func:`law_begin`) at every call: a 10 s planar run took
+37 ms instead of 20 ms. Inlined by LLVM, the first compilation is as with calls (~59 s of CPU for
+the first planar run from an empty cache, both ways) and the run back at ~20 ms (measured on
+the 2-core development machine; CPU time). :func:`visforce.core.law_planar.law_step` is the
+whole period for the planar belief, compiled into one kernel; a spatial arm's belief runs in
+Python (Pinocchio) between the compiled stages, called through :func:`law_begin_k`,
+:func:`law_qr_ddot_k` and :func:`law_end_k`.
 
 ::
 
@@ -73,11 +78,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from visforce.core import planar
-from visforce.core.belief import image_jac, image_jac_dot, image_regressor, normal_regressor
-from visforce.core.jit import jit, jit_inline
+from visforce.core.jit import jit, jit_inline, jit_stage
 from visforce.core.law_model import (  # noqa: F401 (the law's codes, re-exported)
     DYN_RBF,
     DYN_STRUCTURAL,
@@ -105,8 +106,6 @@ from visforce.core.law_model import (  # noqa: F401 (the law's codes, re-exporte
 from visforce.core.law_qrdd import law_qr_ddot
 from visforce.core.law_rotation import rotate_normal, rotate_normal_m  # noqa: F401 (re-exported)
 from visforce.core.linalg import abt, atb, inv_small, mtv, mv
-from visforce.core.neural_dynamics import rbf_dynamics_regressor
-from visforce.core.surface import surface_normal
 
 
 @jit_inline
@@ -158,7 +157,7 @@ def _psi_tangent(model, d):
 
 
 # --------------------------------------------------------------------------- stage 1-6
-@jit
+@jit_stage
 def law_begin(model, data, q, qd, x, xdot, lam, x_d, xd_d, lam_d):
     """Steps 1-6 and the update laws' rates, with the belief's ``Jh``, ``Jmh``, ``d_hat``,
     ``Yf``, ``Ymd``, ``Yki`` of this period already in ``data``.
@@ -318,7 +317,7 @@ def law_begin(model, data, q, qd, x, xdot, lam, x_d, xd_d, lam_d):
 
 
 # --------------------------------------------------------------------------- stage 8-9
-@jit
+@jit_stage
 def law_end(model, data, lam, tau):
     """Steps 8-9 with the belief's ``Yd`` at (q, qd, qr_dot, qr_ddot) in ``data``: writes
     ``tau`` (n,) N m, the diagnostics, and advances the estimates and dF."""
@@ -385,81 +384,6 @@ def law_end(model, data, lam, tau):
             _project_ball(d.th_md, model.th0_md, model.radii[2])
             _project_ball(d.th_ki, model.th0_ki, model.radii[3])
     d.cs[0] = dF + dt * dlam
-
-
-# --------------------------------------------------------------------------- planar belief
-@jit
-def _planar_belief(model, d, q, qd):
-    """The planar belief of this period: ``Jh``, ``Jmh``, ``d_hat``, ``Yf``, ``Ymd``,
-    ``Yki`` (and the angle cache) from the measured q, qd and the current estimates."""
-    planar.angles(q, d.cp, d.sp)  # one cos/sin per joint for every kernel of this period
-    image_jac(model, d, q, d.th_ki, d.Jh)
-    planar.jac_c(d.th_f, d.cp, d.sp, d.Jmh)
-    planar.fk_c(model.lhat, d.cp, d.sp, d.r2)
-    surface_normal(model.skind, model.spar, d.r2, d.d_hat)
-    planar.Y_f_c(d.cp, d.sp, d.d_hat, d.Yf)
-    normal_regressor(model, d, q, d.Ymd)
-    image_regressor(model, d, q, qd, d.Yki)
-
-
-@jit
-def _planar_rates(model, d, q, qd):
-    """The planar belief's rates ``Jhd``, ``Jmd`` along qd, with the estimates' own rates
-    (``tki``, ``tf``) when this sample adapts."""
-    n = model.n
-    image_jac_dot(model, d, q, qd, d.th_ki, d.Jhd)
-    planar.jac_dot_c(d.th_f, d.cp, d.sp, qd, d.Jmd)
-    if d.sc[2] != 0.0:
-        if d.tki.size > 0:
-            image_jac(model, d, q, d.tki, d.cJ)
-            for i in range(2):
-                for k in range(n):
-                    d.Jhd[i, k] += d.cJ[i, k]
-        planar.jac_c(d.tf, d.cp, d.sp, d.cJ2)
-        for i in range(2):
-            for k in range(n):
-                d.Jmd[i, k] += d.cJ2[i, k]
-
-
-# --------------------------------------------------------------------------- the planar law
-@jit_inline
-def law_step(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
-    """One period of the law for a planar arm (its belief compiled in), in place: writes
-    ``tau`` (n,) N m and advances ``data``.
-
-    Parameters
-    ----------
-    model : LawModel
-    data : LawData
-    q, qd : (n,) rad, rad/s, measured joint state
-    x, xdot : (2,) px, px/s, measured image position and velocity
-    lam : float, N, measured contact force
-    x_d, xd_d, xdd_d : (2,) px, px/s, px/s^2, the desired image path at this sample
-    lam_d : float, N, the desired force
-    tau : (n,) out
-
-    Returns
-    -------
-    int
-        :data:`OK`, or :data:`SINGULAR` when ``Jh Jh^T + mu^2 I`` or ``Jmh Jh+`` is exactly
-        singular (nothing is updated then, tau is NaN).
-    """
-    d = data
-    _planar_belief(model, d, q, qd)
-    code = law_begin(model, d, q, qd, x, xdot, lam, x_d, xd_d, lam_d)
-    if code != OK:
-        tau[:] = np.nan
-        return code
-    if model.qrdd == QRDD_DIRECTIONAL:
-        _planar_rates(model, d, q, qd)
-    law_qr_ddot(model, d, qd, xdd_d)
-    if model.dyn_kind == DYN_RBF:
-        rbf_dynamics_regressor(model.dyn_cq, model.dyn_wq, model.dyn_cv, model.dyn_wv, q, qd,
-                               d.qr_dot, d.qa, d.Yd, d.phi_dq, d.phi_dv)  # fmt: skip
-    else:
-        planar.regressor_d_c(d.cp, d.sp, qd, d.qr_dot, d.qa, model.gravity, d.Yd)
-    law_end(model, d, lam, tau)
-    return OK
 
 
 # --------------------------------------------------------------------------- entry kernels

@@ -1,16 +1,17 @@
 """qr_ddot (24), step 7 of the law: the directional derivative of qr_dot, its backward difference
 (plain or low-passed) or 0 (:func:`law_qr_ddot`; the formulas are in :mod:`visforce.core.law`'s
-docstring). Split from :mod:`visforce.core.law` by concept; the law's stages call it.
+docstring). Split from :mod:`visforce.core.law` by concept; the law's stages call it. The
+directional derivative is a stage of its own (:data:`visforce.core.jit.jit_stage`).
 """
 
 from __future__ import annotations
 
-from visforce.core.jit import jit, jit_inline
+from visforce.core.jit import jit_inline, jit_stage
 from visforce.core.law_model import QRDD_DIFFERENCE, QRDD_DIRECTIONAL, QRDD_FILTERED
 from visforce.core.linalg import mv
 
 
-@jit
+@jit_stage
 def _qr_ddot_directional(model, d, qd, xdd_d):
     """The directional qr_ddot (24) into ``d.qa``, with the belief's rates ``d.Jhd``,
     ``d.Jmd`` (estimates' rates included) of this period. See the module docstring."""

@@ -19,15 +19,23 @@ So the metrics have one home (the NumPy summary and monitors, on a run's reduced
 soon as its row is made) rather than a second, online copy of every metric: online
 accumulators would have to re-implement the monitors' causal stop (which truncates the log
 before the metrics are taken), settling times and negative stretches, and would gain little:
-the summary and monitors cost ~2.5 ms of a run's ~20 ms, the compiled loop ~17 ms.
+the summary and monitors cost ~2.5 ms of a run's ~23 ms, the compiled loop ~17 ms.
 
 :func:`run_rows` runs the rows in a pool of threads: the compiled loop releases the GIL
 (``nogil``), so two threads keep both cores busy with no processes, no pickling and no
-re-import; the Python parts (validation, build, monitors, summary, ~5 ms a run) take turns on
-the GIL. One compiled call per chunk of one run, not one call over many runs: the models and
-work arrays are per-run namedtuples (the core's Model/Data design) and a call costs ~5 us, so
-stacking runs into one kernel would save nothing measurable. (``numba.prange`` needs Numba's
-runtime, which the kernels are compiled without.)
+re-import; the Python parts take turns on the GIL: ~5.5 ms a 10 s planar run (the row's
+scenario 1.1 ms, build 0.6, :func:`~visforce.fast.loop.prepare` 1.2 of which 0.4 the noise
+draws, the unreachable check 0.2, the monitors 2.0, the summary 0.5; CPU time, one thread, the
+2-core development machine). One compiled call per chunk of one run, not one call over many
+runs: the models and work arrays are per-run namedtuples (the core's Model/Data design) and a
+call costs ~4 us, so stacking runs into one kernel would save nothing measurable.
+(``numba.prange`` needs Numba's runtime, which the kernels are compiled without.)
+
+``visforce sweep planar --runs 10000`` in 60 s on 2 cores asks ~12 ms of CPU a run, the Python
+parts (serialised by the GIL) under ~6 ms: the compiled loop alone is ~17 ms, of which the plant
+(RK4, 2 substeps, 8 KKT solves a period) ~9 ms. Meeting it would take a closed-form 2-link plant
+kernel (checked against the general one at random states), the metrics and monitors online in
+the compiled loop, and the setup built once for the rows that differ only in their seed.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ from numpy.typing import NDArray
 
 from visforce.control.cheah2010 import law_entry
 from visforce.core import law as _law
+from visforce.core.jit import fingerprint
 from visforce.fast.params import controller_unsupported
 
 Array = NDArray[np.float64]
@@ -16,7 +17,7 @@ class FastController:
     """The paper's law as one compiled call, for a user's own 1 kHz loop.
 
     Built from a :class:`~visforce.control.cheah2010.Cheah2010Controller` (any n, image and
-    normal-error model and option: it runs the same :func:`visforce.core.law.law_step`), with
+    normal-error model and option: it runs the same :func:`visforce.core.law_planar.law_step`), with
     its own state (the controller it was built from is not advanced). :meth:`step` allocates
     nothing but the returned torque; :meth:`step_into` allocates nothing.
 
@@ -34,6 +35,8 @@ class FastController:
         self.data = _law.new_data(self.model)
         self.n = self.model.n
         self._call = law_entry(self.model, self.data)
+        #: the type fingerprint of step's seven arrays when they need no conversion
+        self._fp = fingerprint((np.zeros(1),) * 7)
 
     # the state, as the controller's attributes
     theta_ki = property(lambda self: self.data.th_ki, doc="(p_ki,) image-kinematic estimates")
@@ -59,14 +62,21 @@ class FastController:
     def step(self, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d) -> Array:
         """tau : (n,) N m for one sample (arguments as in Measurement and Reference).
 
+        The seven arrays go to the compiled law as they are when all are float64, C-contiguous
+        and writeable (one type fingerprint of the seven decides, ~0.4 us); anything else -
+        lists, integers, strided views - is converted first.
+
         Raises
         ------
         numpy.linalg.LinAlgError
             When J_hat or J_m_hat J_hat^+ is singular.
         """
         tau = np.empty(self.n)
-        if self._call(self.model, self.data, _v(q), _v(qd), _v(x), _v(xdot), float(lam), _v(x_d),
-                      _v(xd_d), _v(xdd_d), float(lam_d), tau) != _law.OK:  # fmt: skip
+        arrays = (q, qd, x, xdot, x_d, xd_d, xdd_d)
+        if fingerprint(arrays) != self._fp:  # one C call: all float64, C-contiguous, writeable?
+            q, qd, x, xdot, x_d, xd_d, xdd_d = (_v(a) for a in arrays)
+        if self._call(self.model, self.data, q, qd, x, xdot, float(lam), x_d, xd_d, xdd_d,
+                      float(lam_d), tau) != _law.OK:  # fmt: skip
             raise np.linalg.LinAlgError("J_hat or J_m_hat J_hat^+ is singular")
         return tau
 

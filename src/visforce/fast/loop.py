@@ -26,6 +26,7 @@ from visforce.core import law as _law
 from visforce.core import plant as _plant
 from visforce.core.camera import image_jacobian, project
 from visforce.core.jit import entry, jit
+from visforce.core.law_planar import law_step
 from visforce.core.linalg import copyto
 from visforce.core.sensors import draw_noise, make_sensors, sensor_step
 from visforce.core.surface import surface_eval
@@ -37,8 +38,8 @@ Array = NDArray[np.float64]
 #: camera, 4: J_hat or J_m_hat J_hat^+ singular)
 STATUS = {0: "completed", 1: "diverged", 2: "diverged", 3: "feature_lost", 4: "singular"}
 
-#: simulated seconds per compiled call (0.25 s = 250 samples at 1 kHz, about 0.3 ms of wall time;
-#: a call costs ~5 us more than the samples it runs), at most CHUNK_MAX samples
+#: simulated seconds per compiled call (0.25 s = 250 samples at 1 kHz, about 0.5 ms of wall time;
+#: a call costs ~4 us more than the samples it runs), at most CHUNK_MAX samples
 CHUNK_S = 0.25
 CHUNK_MAX = 2000
 
@@ -90,7 +91,7 @@ def _loop(k0, k1, kst, dt, sub, pm, pd, cam, sm, sd, lm, ld, img_noise, f_noise,
         copyto(out.theta_md_hat[k], ld.th_md)
         copyto(out.theta_ki_hat[k], ld.th_ki)
         out.dF[k] = ld.cs[0]
-        code = _law.law_step(lm, ld, q, qd, w.xm, w.xdm, lmeas, ref_x[k], ref_v[k], ref_a[k],
+        code = law_step(lm, ld, q, qd, w.xm, w.xdm, lmeas, ref_x[k], ref_v[k], ref_a[k],
                              ref_l[k], tau)  # fmt: skip
         if code != _law.OK:
             kst[0], kst[1] = k, 4
@@ -215,8 +216,8 @@ def advance(p: Prepared, progress=None, stop=None) -> bool:
     ``KeyboardInterrupt`` raised between chunks propagates (``p.kst`` holds the rows done).
     """
     kst, N, step = p.kst, p.N, p.step
-    # the compiled entry point for these argument types: the dispatcher's type resolution of the
-    # many-array model and data tuples would cost tens of us a chunk
+    # the compiled entry point for these argument types (kept by their fingerprints: ~25 us a
+    # run): the dispatcher's type resolution of the many-array tuples would cost ~30 us a chunk
     call = entry(_loop, (0, 1, *p.args))
     while kst[0] < N and kst[1] == 0:
         if stop is not None and stop():

@@ -6,7 +6,7 @@ from __future__ import annotations
 def controller_unsupported(c) -> str | None:
     """None when the compiled law runs the controller ``c``, else the reason it does not.
 
-    The compiled law is :func:`visforce.core.law.law_step`, the same code that
+    The compiled law is :func:`visforce.core.law_planar.law_step`, the same code that
     :class:`~visforce.control.cheah2010.Cheah2010Controller` runs, with every image and
     normal-error model and option; the baselines are other laws (Python only).
     """
