@@ -231,6 +231,12 @@ def test_lyapunov_ratio_shipped_affine():
     assert lyapunov_check(ident["t"][w_i], ident["V"][w_i], ident["V_rhs"][w_i])["ratio"] > (
         10 * with36["ratio"]
     )
+    # the identity with the residual tests the law: without qr_ddot in the torque it breaks
+    bad = _run("panda-table-affine", "sim.duration=0.3", "controller.qr_ddot=none")[0].data
+    w_b = bad["t"] >= 0.1 - 1e-9
+    assert lyapunov_check(bad["t"][w_b], bad["V"][w_b], bad["V_rhs36"][w_b])["ratio"] > (
+        10 * with36["ratio"]
+    )
 
 
 def test_hybrid_known_tracks_exactly():
