@@ -315,3 +315,22 @@ def test_spatial_slip_speed_is_the_contact_points_velocity(rho):
 
         vc = (point(q + h * qd) - point(q - h * qd)) / (2 * h)
         np.testing.assert_allclose(v[k], np.linalg.norm(vc - (vc @ d) * d), rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["planar-mujoco", "panda-table-mujoco"])
+def test_solimp_is_a_key_checked_by_the_plants_own_rule(name):
+    sc = load_scenario(name, ["plant.solimp=[0.9, 0.95, 0.002, 0.5, 2.0]"])
+    assert sc.get("plant.solimp") == [0.9, 0.95, 0.002, 0.5, 2.0]
+    if name == "planar-mujoco":
+        plant = build(sc).plant
+    else:
+        from visforce.spatial.world import build_world
+
+        plant = build_world(sc.values).plant
+    assert list(plant.model.geom_solimp[plant._tip_geom]) == [0.9, 0.95, 0.002, 0.5, 2.0]
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(name, ["plant.solimp=[0.9, 1.5, 0.002, 0.5, 2.0]"])  # dwidth >= 1
+    assert exc.value.key == "plant.solimp" and "dwidth" in str(exc.value)
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(name, ["plant.solref=[0.0005, 1.0]"])  # below 2 timesteps
+    assert exc.value.key == "plant.solref"

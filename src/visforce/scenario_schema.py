@@ -170,6 +170,15 @@ SCHEMA: dict[str, Field] = {
         low=0.0,
         strict_low=True,
     ),
+    "plant.solimp": _vec(
+        "-, -, m, -, -",
+        "mujoco: contact impedance (d0, dwidth, width, midpoint, power; MuJoCo's solimp): "
+        "0 < d0, dwidth < 1, width > 0 m, 0 < midpoint < 1, power >= 1",
+        [0.99, 0.999, 0.001, 0.5, 2.0],
+        5,
+        low=0.0,
+        strict_low=True,
+    ),
     "plant.friction": _nonneg(
         "-", "mujoco: Coulomb friction coefficient mu of the tip (0: none)", 0.0
     ),

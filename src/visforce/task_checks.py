@@ -472,8 +472,9 @@ def check_mujoco_keys(v: Mapping[str, Any]) -> None:
             f"{p['timestep']:g} s must divide the control period 1 / sim.control_rate = "
             f"{dt:g} s into whole steps (it gives {steps:.6g})",
         )
-    if p["solref"][0] < 2.0 * p["timestep"]:  # MuJoCo would silently clamp it
-        raise ScenarioError(
-            "plant.solref", f"time constant {p['solref'][0]} s is below 2 plant.timestep "
-            f"= {2.0 * p['timestep']} s",
-        )  # fmt: skip
+    from visforce.mujoco_mjcf import _check_contact  # noqa: PLC0415 (the plants' own rule)
+
+    try:
+        _check_contact(p["tip_radius"], p["solref"], p["solimp"], p["friction"], p["timestep"])
+    except ValueError as exc:  # the message starts with the argument's name
+        raise ScenarioError(f"plant.{str(exc).split()[0]}", str(exc)) from None

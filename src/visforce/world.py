@@ -246,7 +246,8 @@ def true_plant(v: Mapping[str, Any], arm: PlanarArm) -> Any:
             extra = render_options(true_camera(v), v["camera"]["image_size"])
 
         return HarnessPlant(arm, true_surface(v), tip_radius=p["tip_radius"],
-                            solref=tuple(p["solref"]), friction=p["friction"],
+                            solref=tuple(p["solref"]), solimp=tuple(p["solimp"]),
+                            friction=p["friction"],
                             timestep=p["timestep"], **extra)  # fmt: skip
     return ConstrainedPlant(
         arm,

@@ -155,5 +155,6 @@ def world_plant(v, arm: SpatialArm, surface, pinholes: list) -> SpatialMujocoPla
                       for i, c in enumerate(pinholes))  # fmt: skip
         extra = dict(marker_colors=MARKER_COLORS[: markers.shape[0]], cameras_xml=xml)
     return SpatialMujocoPlant(arm, surface, markers=markers, tip_radius=p["tip_radius"],
-                              solref=tuple(p["solref"]), friction=p["friction"],
+                              solref=tuple(p["solref"]), solimp=tuple(p["solimp"]),
+                              friction=p["friction"],
                               timestep=p["timestep"], **extra)  # fmt: skip

@@ -225,6 +225,10 @@ SPATIAL_SCHEMA: dict[str, Field] = {
     ),
     "plant.solref": Field("vector", "s, -", "mujoco: contact time constant and damping ratio",
                           length=2, low=0.0, strict_low=True, default=[0.002, 1.0]),
+    "plant.solimp": Field("vector", "-, -, m, -, -", "mujoco: contact impedance (d0, dwidth, "
+                          "width, midpoint, power; MuJoCo's solimp): 0 < d0, dwidth < 1, width "
+                          "> 0 m, 0 < midpoint < 1, power >= 1", length=5, low=0.0,
+                          strict_low=True, default=[0.99, 0.999, 0.001, 0.5, 2.0]),
     "plant.friction": _nonneg("-", "mujoco: Coulomb friction coefficient mu of the tip (0: "
                               "none)", 0.0),
     "plant.tip_radius": _pos("m", "mujoco: radius of the tool-tip sphere", 0.005, high=0.1),
