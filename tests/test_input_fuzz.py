@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from visforce.cli import main
 from visforce.experiment import run
+from visforce.log_budget import ANALYSIS_COPIES, DEFAULT_MAX_LOG_BYTES
 from visforce.scenario import (
     SCHEMA,
     Scenario,
@@ -24,7 +25,6 @@ from visforce.scenario import (
     validate,
 )
 from visforce.scenario_input import NAME_RE
-from visforce.task_checks import ANALYSIS_COPIES, DEFAULT_MAX_LOG_BYTES
 
 PLANAR = Path(__file__).parents[1] / "src/visforce/scenarios/planar.toml"
 

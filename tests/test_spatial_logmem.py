@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from visforce.log_budget import ANALYSIS_COPIES, MAX_LOG_BYTES_ENV
 from visforce.scenario import ScenarioError, load_scenario
 from visforce.spatial.logcols import row_floats
 from visforce.spatial.run import run_spatial
-from visforce.task_checks import ANALYSIS_COPIES, MAX_LOG_BYTES_ENV
 
 
 def test_the_estimate_counts_every_logged_float(monkeypatch):

@@ -22,12 +22,13 @@ import pytest  # noqa: E402
 
 from visforce.render import MarkerTracker, sphere_image_centre  # noqa: E402
 from visforce.scenario import ScenarioError, load_scenario  # noqa: E402
-from visforce.spatial.mujoco_mjcf import spatial_mjcf, spatial_video_scene  # noqa: E402
+from visforce.spatial.mujoco_mjcf import spatial_mjcf  # noqa: E402
 from visforce.spatial.mujoco_plant import SpatialMujocoPlant  # noqa: E402
 from visforce.spatial.rendered import FeatureLost, WindowTracker  # noqa: E402
 from visforce.spatial.run import run_spatial  # noqa: E402
 from visforce.spatial.surfaces import Plane3, SineField, Sphere  # noqa: E402
 from visforce.spatial.urdf import load_arm  # noqa: E402
+from visforce.spatial.video_scene import spatial_video_scene  # noqa: E402
 from visforce.spatial.world import build_world  # noqa: E402
 
 TOOL = [0.01, -0.005, 0.15]

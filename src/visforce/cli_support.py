@@ -302,11 +302,11 @@ def write_video(args: argparse.Namespace, od: object, values: dict, log: object,
     path = od.path / "video.mp4"  # type: ignore[attr-defined]
     if spatial:
         try:
-            from visforce.spatial.mujoco_mjcf import spatial_video_scene  # noqa: PLC0415
+            from visforce.spatial.video_scene import spatial_video_scene  # noqa: PLC0415
         except ImportError:
             print(
                 "visforce: note: --video of a spatial run needs the spatial MJCF (visforce."
-                "spatial.mujoco_mjcf.spatial_video_scene): no video written",
+                "spatial.video_scene.spatial_video_scene): no video written",
                 file=sys.stderr,
             )
             return ""

@@ -26,6 +26,7 @@ from typing import Any
 
 import tomli_w
 
+from visforce.log_budget import check_duration, log_bytes_estimate
 from visforce.scenario_fields import Field
 from visforce.scenario_fields import check_field as _check_field
 from visforce.scenario_files import builtin_scenarios
@@ -48,7 +49,6 @@ from visforce.scenario_schema import (
     unflatten,
 )
 from visforce.task_checks import check_consistency as _check_consistency
-from visforce.task_checks import check_duration, log_bytes_estimate
 
 __all__ = [
     "SCHEMA",
@@ -133,7 +133,7 @@ def validate(tree: Mapping[str, Any]) -> Scenario:
 
     Every field is checked (type, shape, range; values nested at most 3 levels; numpy values
     taken as plain ones), defaults included, then the run's length
-    (:func:`visforce.task_checks.check_duration`: at least one control period, a log within the
+    (:func:`visforce.log_budget.check_duration`: at least one control period, a log within the
     memory budget), then the cross-key consistency, the task's path included
     (:func:`visforce.task_checks.check_path`). Any other error raised while checking a value is
     reported as a ScenarioError on its key.

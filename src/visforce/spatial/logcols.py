@@ -3,7 +3,7 @@
 :func:`visforce.spatial.run.run_spatial` allocates its log from :func:`log_columns`, and the
 loader refuses a spatial scenario whose log would not fit the memory budget
 (:func:`check_log_memory`, called by :func:`visforce.spatial.checks.check_world`): the same
-budget as a planar run's (:func:`visforce.task_checks.max_log_bytes`, 4 GiB unless
+budget as a planar run's (:func:`visforce.log_budget.max_log_bytes`, 4 GiB unless
 ``VISFORCE_MAX_LOG_BYTES`` says otherwise) and the same count of analysis copies.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 
+from visforce.log_budget import ANALYSIS_COPIES, _fmt_bytes, max_log_bytes
 from visforce.scenario_input import ScenarioError
-from visforce.task_checks import ANALYSIS_COPIES, _fmt_bytes, max_log_bytes
 
 #: columns added after the loop (reference, Lyapunov terms), floats per sample by kind
 _SCALARS_AFTER = ("t", "lam_d", "V", "V_rhs", "V_rhs36")

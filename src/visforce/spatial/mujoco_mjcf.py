@@ -1,6 +1,7 @@
 """The MJCF (MuJoCo XML) of a spatial world: :func:`spatial_mjcf` writes the URDF arm of a
 :class:`~visforce.spatial.arm.SpatialArm` (its Pinocchio model, the truth) and its contact
-surface, and :func:`spatial_video_scene` a visible scene of a scenario's arm for rendering.
+surface (``visible=True``: lit links and the tool too, the scene of
+:func:`visforce.spatial.video_scene.spatial_video_scene`).
 
 The tree is Pinocchio's, not the URDF's: a body per joint of the reduced model (the Panda's locked
 fingers merged into link 7), placed at the joint's placement in its parent joint's frame, with
@@ -24,18 +25,14 @@ and the markers (flange-frame offsets, row 0 the tip), for the analytic features
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from visforce.mujoco_mjcf import _check_contact
-from visforce.scenario_input import ScenarioError
 from visforce.spatial.arm import SpatialArm
 from visforce.spatial.surfaces import Plane3, Sphere
-from visforce.task_checks import check_mujoco_keys
 
 Array = NDArray[np.float64]
 
@@ -262,93 +259,3 @@ def spatial_mjcf(
         body(j, "    ")
     out += ["  </worldbody>", "</mujoco>"]
     return "\n".join(out)
-
-
-def spatial_video_scene(values: Any) -> tuple[str, list[str], Any]:
-    """A visible MuJoCo scene of a spatial scenario's TRUE arm, for rendering a video.
-
-    The MJCF of :func:`spatial_mjcf` (``visible=True``): lit link capsules between the joint
-    origins, the tool shaft from the flange to the tip, the surface (a table plane or the
-    ball), the markers as coloured emissive spheres of :data:`VIDEO_MARKER_RADIUS`; the
-    scenario's true pinholes as cameras ``camera0..`` (``camera.image_size``; camera i's
-    features are the log's columns of camera i) and ``"overview"``, a 640 x 480 px view of the
-    arm and the start tip from the front right (fovy 50 deg), last. No physics is meant to run
-    on it.
-
-    Parameters
-    ----------
-    values : Mapping or Scenario
-        A validated spatial scenario (``robot.urdf`` set).
-
-    Returns
-    -------
-    xml : str
-    camera_names : list of str
-        ``["camera0", ..., "overview"]``: the scenario's cameras in order, then the overview.
-    qpos_of_q : callable (n,) rad -> (nq,)
-        MuJoCo's qpos of a joint vector q (the joints are Pinocchio's, in its order: a copy).
-    """
-    from visforce.core.camera3 import PinholeCamera  # noqa: PLC0415
-    from visforce.render import camera_to_mjcf  # noqa: PLC0415
-    from visforce.spatial.urdf import load_arm  # noqa: PLC0415
-    from visforce.spatial.world import make_surface, true_pinholes  # noqa: PLC0415
-
-    v = values if isinstance(values, Mapping) else values.values
-    r, s, mk = v["robot"], v["surface"], v["markers"]
-    com = None if r["tool_com"] == "half" else r["tool_com"]
-    arm = load_arm(r["urdf"], tool_offset=r["tool_offset"], tool_mass=r["tool_mass"],
-                   tool_com=com, flange=r["flange"], damping=r["joint_friction"],
-                   gravity=r["gravity"])  # fmt: skip
-    surface, _meta = make_surface(s["kind"], s, "surface.")
-    if not isinstance(surface, (Plane3, Sphere)):
-        raise ValueError(f"surface.kind {s['kind']!r}: the video scene has plane and sphere")
-    markers = np.array([r["tool_offset"], *mk["offsets"]], dtype=float)
-    tip = surface.project(np.asarray(r["start_tip"], dtype=float))
-    aim = 0.5 * (tip + np.array([0.0, 0.0, 0.4]))
-    W, H, f = 640, 480, 240.0 / math.tan(math.radians(25.0))
-    over = PinholeCamera(f, f, (W - 1) / 2, (H - 1) / 2, (W, H), aim + [1.3, -1.3, 0.7],
-                         look_at=aim)  # fmt: skip
-    xml, names = [], []
-    Wc, Hc = (int(x) for x in v["camera"]["image_size"])
-    for i, cam in enumerate(true_pinholes(v)):
-        xml.append(camera_to_mjcf(cam.K, cam.R, cam.t, Wc, Hc, name=f"camera{i}"))
-        names.append(f"camera{i}")
-    xml.append(camera_to_mjcf(over.K, over.R, over.t, W, H, name="overview", fovy_only=True))
-    names.append("overview")
-    scene = spatial_mjcf(arm, surface, markers=markers, marker_colors=MARKER_COLORS[
-        : markers.shape[0]], marker_radius=VIDEO_MARKER_RADIUS, cameras_xml="".join(xml),
-        visible=True)  # fmt: skip
-    n = arm.n
-
-    def qpos_of_q(q: ArrayLike) -> Array:
-        a = np.array(q, dtype=np.float64).reshape(-1)
-        if a.size != n or not np.all(np.isfinite(a)):
-            raise ValueError(f"q must have {n} finite entries (rad), got {a.size}")
-        return a
-
-    return scene, names, qpos_of_q
-
-
-def check_plant_keys(v: Mapping[str, Any]) -> None:
-    """Cross-key checks of ``plant.*`` and the rendered features: planar scenarios' own
-    (:func:`visforce.task_checks.check_mujoco_keys`: rendered features need the MuJoCo plant,
-    ``frames`` needs rendered features, no viscous B_t, ``plant.timestep`` dividing the control
-    period, solref), then a pinhole truth for rendered features and plane or sphere surfaces.
-
-    Raises
-    ------
-    ScenarioError
-        On the key at fault.
-    """
-    check_mujoco_keys(v)
-    if v["sensors"]["features"] == "rendered" and v["camera"]["model"] != "pinhole":
-        raise ScenarioError("camera.model", "rendered features need pinhole cameras")
-    if v["plant"]["kind"] != "mujoco":
-        return
-    if v["surface"]["kind"] not in ("plane", "sphere"):
-        raise ScenarioError(
-            "surface.kind", f"{v['surface']['kind']}: the MuJoCo plant has plane and sphere "
-            "surfaces",
-        )  # fmt: skip
-    if v["surface"]["kind"] == "sphere" and not v["plant"]["tip_radius"] < v["surface"]["radius"]:
-        raise ScenarioError("plant.tip_radius", "must be below the sphere's surface.radius")

@@ -138,7 +138,7 @@ def world_plant(v, arm: SpatialArm, surface, pinholes: list) -> SpatialMujocoPla
     arm and surface, the markers (``robot.tool_offset`` and ``markers.offsets``) as sites and,
     for ``sensors.features = "rendered"``, as emissive spheres seen by a camera ``camera<c>``
     per true pinhole (``camera.image_size``). Keys checked by
-    :func:`~visforce.spatial.mujoco_mjcf.check_plant_keys`."""
+    :func:`~visforce.spatial.plant_keys.check_plant_keys`."""
     from visforce.render import camera_to_mjcf  # noqa: PLC0415
     from visforce.scenario_input import ScenarioError  # noqa: PLC0415
     from visforce.spatial.mujoco_mjcf import MARKER_COLORS  # noqa: PLC0415

@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 from visforce.core.camera3 import AffineCamera, PinholeCamera
 from visforce.scenario_input import ScenarioError
 from visforce.spatial.arm import SpatialArm
-from visforce.spatial.mujoco_mjcf import check_plant_keys
 from visforce.spatial.plant import SpatialPlant
+from visforce.spatial.plant_keys import check_plant_keys
 from visforce.spatial.reference import SpatialReference, SurfacePath, stack_features
 from visforce.spatial.schema import IK_TOL
 from visforce.spatial.sensors import SpatialSensors
