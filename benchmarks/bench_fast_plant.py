@@ -6,6 +6,10 @@ median and 95th percentile of one ``FastPlant.step`` call (one compiled call: RK
 contact force), the same for ``ConstrainedPlant.step`` (the readable wrapper over the same
 kernel) and their ratio, and the compiled floor (the same step in a compiled loop, no Python
 call). Goal: median <= 10 us for n = 2 and 3.
+
+n = 2 runs on the closed-form 2-link kernels (:mod:`visforce.core.plant2`); the row ``2 gen`` is
+the same arm through the general any-n kernels (``visforce.core.plant.FORCE_GENERAL``), and the
+last line their ratio (issue 13).
 """
 
 from __future__ import annotations
@@ -67,11 +71,18 @@ def main() -> None:
     args = ap.parse_args()
     dt, sub = 1e-3, 2
     print(f"one plant period (dt = {dt * 1e3:g} ms, {sub} RK4 substeps), times in us")
-    head = f"{'n':>2} {'fast med':>9} {'fast p95':>9} {'plant med':>10} {'plant p95':>10}"
+    head = f"{'n':>5} {'fast med':>9} {'fast p95':>9} {'plant med':>10} {'plant p95':>10}"
     print(f"{head} {'ratio':>7} {'floor':>7}")
-    for n in (2, 3, 4):
+    floors = {}
+    for n, general in ((2, False), (2, True), (3, False), (4, False)):
         plant, q0, qd0, tau = make_case(n)
-        fp = FastPlant(plant, q0, qd0, dt=dt, substeps=sub)
+        kp.FORCE_GENERAL = general
+        try:
+            fp = FastPlant(plant, q0, qd0, dt=dt, substeps=sub)
+            model, data = kp.make_plant(plant)
+            plant._kernels()  # ConstrainedPlant builds (and keeps) its model now
+        finally:
+            kp.FORCE_GENERAL = False
         for _ in range(1000):
             fp.step(tau)
         fp.reset(q0, qd0)
@@ -85,7 +96,6 @@ def main() -> None:
         slow()
         state[:] = [q0.copy(), qd0.copy()]
         plant_t = time_calls(slow, max(args.calls // 10, 100))
-        model, data = kp.make_plant(plant)
         q, qd, qdd = q0.copy(), qd0.copy(), np.empty(n)
         _floor(model, data, q, qd, tau, qdd, dt, sub, 10)
         N = 20000
@@ -93,10 +103,13 @@ def main() -> None:
         _floor(model, data, q, qd, tau, qdd, dt, sub, N)
         floor = (time.perf_counter() - t0) / N * 1e6
         fm, pm = np.median(fast), np.median(plant_t)
+        label = f"{n} gen" if general else str(n)
+        floors[label] = floor
         print(
-            f"{n:>2} {fm:9.2f} {np.percentile(fast, 95):9.2f} {pm:10.2f} "
+            f"{label:>5} {fm:9.2f} {np.percentile(fast, 95):9.2f} {pm:10.2f} "
             f"{np.percentile(plant_t, 95):10.2f} {pm / fm:7.1f} {floor:7.2f}"
         )
+    print(f"2 links: general / closed-form floor = {floors['2 gen'] / floors['2']:.2f}")
 
 
 if __name__ == "__main__":

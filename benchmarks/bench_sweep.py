@@ -12,13 +12,17 @@ figures included):
   the default ``--workers 1``);
 - ``old-pool``: the same with ``--workers 2`` (a pool of 2 processes);
 - ``new-1``: ``visforce sweep planar --runs N`` (the batch path, one thread, reduced logs);
-- ``new``: the same with ``--workers 2`` (two threads: both cores).
+- ``new``: the same with ``--workers 2`` (two threads: both cores; ``new-threads`` too);
+- ``new-procs``: the batch path in a pool of 2 processes of one thread each
+  (``VISFORCE_SWEEP_BATCH_WORKERS=processes``).
 
-and prints the wall times and the ratios. ``--breakdown`` also prints where a run's time goes
-(CPU time of one thread, per run, mean over a few runs): validation, build, the loop's
-preparation, the compiled loop, the monitors and summary; and the pool's cost per row beyond
-the run itself (IPC, pickling). The machine's load average is printed with each measurement:
-the 2-core development machine is shared, and a busy second core shows up as a ratio near 1.
+and prints the wall times and the ratios. ``--breakdown`` also prints where a batch row's time goes
+(CPU time of one thread, per row, medians over 50 rows): the row's scenario, build, the loop's
+preparation, the compiled loop, the monitors and the summary, with a fresh validation and build
+per row and with the thread's :class:`~visforce.fast.batch.RowCache` (what the batch path
+runs); and the pool's cost per row beyond the run itself (IPC, pickling). The machine's load
+average is printed with each measurement: the 2-core development machine is shared, and a busy
+second core shows up as a ratio near 1.
 """
 
 from __future__ import annotations
@@ -45,7 +49,9 @@ def whole(n: int, path: str) -> float:
     extra = []
     if path.startswith("old"):
         env["VISFORCE_SWEEP_BATCH"] = "0"
-    if path in ("old-pool", "new"):
+    if path in ("new", "new-threads", "new-procs"):
+        env["VISFORCE_SWEEP_BATCH_WORKERS"] = "processes" if path == "new-procs" else "threads"
+    if path in ("old-pool", "new", "new-threads", "new-procs"):
         extra = ["--workers", "2"]
     with tempfile.TemporaryDirectory() as d:
         cmd = [*VISFORCE, "sweep", "planar", "--runs", str(n), "--out", d, "--force",
@@ -55,44 +61,76 @@ def whole(n: int, path: str) -> float:
         return time.perf_counter() - t0
 
 
-def breakdown(runs: int = 20) -> None:
-    """Per-run CPU time (ms) of each stage, one thread."""
-    from visforce.analysis import monitors  # noqa: PLC0415
+def _phases(runs: int, cached: bool) -> dict[str, float]:
+    """Median CPU ms (one thread) of each phase of a batch row, as
+    :func:`visforce.fast.batch.summary_of` runs it: with the thread's RowCache (``cached``: the
+    rows of a plain ``--runs N`` sweep share one validation and build) or a fresh validation
+    and build per row (the path before the cache)."""
+    import statistics  # noqa: PLC0415
+
     from visforce.analysis.metrics import summarize  # noqa: PLC0415
-    from visforce.experiment import build  # noqa: PLC0415
+    from visforce.experiment import build, judge, planned_duration  # noqa: PLC0415
     from visforce.fast import batch, loop  # noqa: PLC0415
     from visforce.scenario import Scenario, load_scenario  # noqa: PLC0415
-    from visforce.sweep import _failed, _one, plan  # noqa: PLC0415
+    from visforce.sweep import plan  # noqa: PLC0415
 
     base = load_scenario("planar")
-    items = plan(base, runs + 1, [])
-    batch.row(base.values, items[0], _failed, {})  # warm: JIT cache
-    tt = time.thread_time
-    acc = dict.fromkeys(("validate", "build", "prepare", "loop", "monitors+summary"), 0.0)
-    buffers: dict = {}
-    for it in items[1:]:
-        t0 = tt()
-        sc = Scenario(base.values).with_overrides([("sim.seed", it["seed"])])
-        t1 = tt()
-        setup = build(sc)
-        t2 = tt()
-        p = loop.prepare(setup, chunk=2000, columns=batch.KEPT, buffers=buffers)
-        t3 = tt()
+    names = ("scenario", "build", "prepare", "compiled loop", "monitors", "summary")
+    times: dict[str, list[float]] = {k: [] for k in names}
+    cache = batch.RowCache()
+    clock = time.thread_time
+    chunk = int(round(batch.CHUNK_S * base.get("sim.control_rate")))  # as summary_of's
+    for i, it in enumerate(plan(base, runs + 3, [])):
+        t = [clock()]
+        if cached:
+            sc = cache.scenario_of(base.values, it)
+            t.append(clock())
+            setup, _ = cache.setup_of(sc)
+            duration, unreachable = cache.planned
+            inputs = cache.inputs
+        else:
+            sc = Scenario(base.values).with_overrides([("sim.seed", it["seed"])])
+            t.append(clock())
+            setup = build(sc)
+            duration, unreachable = planned_duration(setup)
+            inputs = None
+        t.append(clock())
+        p = loop.prepare(setup, duration, chunk, columns=batch.KEPT, buffers=cache.buffers,
+                         inputs=inputs)  # fmt: skip
+        t.append(clock())
         loop.advance(p)
-        t4 = tt()
+        t.append(clock())
         log = loop.finish(p, setup)
-        monitors.apply(log, setup)
+        judge(log, setup, unreachable)
+        t.append(clock())
         summarize(log, setup)
-        t5 = tt()
-        for k, a, b in zip(acc, (t0, t1, t2, t3, t4), (t1, t2, t3, t4, t5), strict=True):
-            acc[k] += b - a
-    print(f"per run, batch path, CPU ms (load {_load()}):")
-    for k, v in acc.items():
-        print(f"  {k:18s} {1e3 * v / runs:7.2f}")
-    print(f"  {'total':18s} {1e3 * sum(acc.values()) / runs:7.2f}")
+        t.append(clock())
+        if i >= 3:
+            for k, a, b in zip(names, t[:-1], t[1:], strict=True):
+                times[k].append(b - a)
+    return {k: statistics.median(v) * 1e3 for k, v in times.items()}
+
+
+def breakdown(runs: int = 50) -> None:
+    """Per-run CPU time (ms) of each phase of a batch row, one thread: fresh and cached."""
+    from visforce.fast import batch  # noqa: PLC0415
+    from visforce.scenario import load_scenario  # noqa: PLC0415
+    from visforce.sweep import _failed, _one, plan  # noqa: PLC0415
+
+    for cached in (False, True):
+        ph = _phases(runs, cached)
+        py = sum(v for k, v in ph.items() if k != "compiled loop")
+        listed = ", ".join(f"{k} {v:.2f}" for k, v in ph.items())
+        print(f"batch row phases, {'cached' if cached else 'fresh '} (CPU ms, median, load "
+              f"{_load()}): {listed} -> Python {py:.2f} ms")  # fmt: skip
+    base = load_scenario("planar")
+    items = plan(base, runs + 1, [])
+    cache = batch.RowCache()
+    batch.row(base.values, items[0], _failed, cache)  # warm: JIT cache
+    tt = time.thread_time
     t0 = tt()
     for it in items[1:]:
-        batch.row(base.values, it, _failed, buffers)
+        batch.row(base.values, it, _failed, cache)
     t_new = (tt() - t0) / runs
     t0 = tt()
     for it in items[1:]:

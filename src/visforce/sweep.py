@@ -35,6 +35,12 @@ STREAM_S = 5.0
 #: (benchmarks/bench_sweep.py compares the two paths through it)
 BATCH_ENV = "VISFORCE_SWEEP_BATCH"
 
+#: what runs the batch path's ``--workers`` (more than 1): ``"threads"`` of this process or
+#: ``"processes"`` of one thread each (benchmarks/bench_sweep.py ``new-procs``); the environment
+#: variable BATCH_WORKERS_ENV overrides it for a process
+BATCH_WORKERS = "threads"
+BATCH_WORKERS_ENV = "VISFORCE_SWEEP_BATCH_WORKERS"
+
 
 def _failed(item: dict[str, Any], status: str, message: str) -> dict[str, Any]:
     """The row of a planned item that gave no summary (refused, raised, lost on a cluster)."""
@@ -98,17 +104,15 @@ def _serial(jobs: list, handle: Callable[[dict[str, Any]], None]) -> None:
         handle(_one(job))
 
 
-def _pooled(jobs: list, workers: int, handle: Callable[[dict[str, Any]], None]) -> None:
-    """Run the jobs in ``workers`` processes, at most 4 per worker in flight; ``handle`` each
-    row as it arrives. On any exit but the normal one (Ctrl-C included) the pending work is
+def _drive(pool: ProcessPoolExecutor, fn: Callable, jobs: list, workers: int,
+           handle: Callable[[Any], None]) -> None:  # fmt: skip
+    """``handle`` each result of ``fn`` over ``jobs`` in ``pool`` as it arrives, at most 4 per
+    worker in flight. On any exit but the normal one (Ctrl-C included) the pending work is
     cancelled and the workers are terminated at once: nothing hangs, nothing is left running."""
-    from visforce.cli_support import worker_init  # noqa: PLC0415
-
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
     ok = False
     try:
-        for row in feed(pool, _one, jobs, 4 * workers):
-            handle(row)
+        for result in feed(pool, fn, jobs, 4 * workers):
+            handle(result)
         ok = True
     finally:
         if not ok:
@@ -116,6 +120,25 @@ def _pooled(jobs: list, workers: int, handle: Callable[[dict[str, Any]], None]) 
                 with contextlib.suppress(Exception):
                     proc.terminate()
         pool.shutdown(wait=ok, cancel_futures=True)
+
+
+def _pooled(jobs: list, workers: int, handle: Callable[[dict[str, Any]], None]) -> None:
+    """Run the jobs in ``workers`` processes; ``handle`` each row as it arrives
+    (:func:`_drive`)."""
+    from visforce.cli_support import worker_init  # noqa: PLC0415
+
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
+    _drive(pool, _one, jobs, workers, handle)
+
+
+def _batch_pooled(base: Scenario, items: list, workers: int, handle: Callable[..., None]) -> None:
+    """The batch rows (:func:`visforce.fast.batch.process_row`) in ``workers`` processes of one
+    thread each; ``handle(row, path)`` each as it arrives (:func:`_drive`)."""
+    from visforce.fast import batch as _batch  # noqa: PLC0415
+
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_batch.process_init,
+                               initargs=(base.values, _failed))  # fmt: skip
+    _drive(pool, _batch.process_row, items, workers, lambda r: handle(*r))
 
 
 def _write_table(
@@ -185,12 +208,14 @@ def run_sweep(
 
     ``batch`` (default: True unless the environment sets ``VISFORCE_SWEEP_BATCH=0``): without a
     scheduler, run the rows through the batched compiled path (:mod:`visforce.fast.batch`) in
-    ``workers`` threads (1: one thread, serial) where it applies - the base scenario's
-    setup runs in the compiled loop (not a baseline) - else as before, serial or in a pool of
-    ``workers`` processes. The rows are the same value for value. ``sweep.json`` says which in
-    ``"path"``: ``{"kind": "batch" | "serial" | "pool" | "dask", "workers": ..., "why": the
-    reason the batch did not apply, "rows_batch", "rows_run": rows of the batch path through
-    the compiled loop / through ``experiment.run`` (a row's setup the loop does not cover)}``.
+    ``workers`` threads (1: one thread, serial; :data:`BATCH_WORKERS`, or the environment's
+    ``VISFORCE_SWEEP_BATCH_WORKERS=processes``: ``workers`` processes of one thread each) where
+    it applies - the base scenario's setup runs in the compiled loop (not a baseline) - else as
+    before, serial or in a pool of ``workers`` processes. The rows are the same value for
+    value. ``sweep.json`` says which in ``"path"``: ``{"kind": "batch" | "serial" | "pool" |
+    "dask", "workers": ..., "workers_are": "threads" | "processes" (batch), "why": the reason
+    the batch did not apply, "rows_batch", "rows_run": rows of the batch path through the
+    compiled loop / through ``experiment.run`` (a row's setup the loop does not cover)}``.
 
     Returns
     -------
@@ -249,6 +274,8 @@ def run_sweep(
             from visforce.sweep_dask import run_on  # noqa: PLC0415
 
             run_on(jobs, scheduler, workers, handle, _one, _failed)
+        elif path["kind"] == "batch" and path["workers_are"] == "processes":
+            _batch_pooled(base, items, path["workers"], handle_path)
         elif path["kind"] == "batch":
             from visforce.fast.batch import run_rows  # noqa: PLC0415
 
@@ -291,7 +318,10 @@ def _path(base: Scenario, workers: int, scheduler: Any, batch: bool | None) -> d
         except Exception as exc:  # noqa: BLE001 (the rows will say what fails)
             why = f"the base scenario's setup raised {type(exc).__name__}"
     if why is None:
-        return {"kind": "batch", "workers": max(1, workers), "workers_are": "threads",
+        are = os.environ.get(BATCH_WORKERS_ENV, BATCH_WORKERS) if workers > 1 else "threads"
+        if are not in ("threads", "processes"):
+            are = BATCH_WORKERS
+        return {"kind": "batch", "workers": max(1, workers), "workers_are": are,
                 "rows_batch": 0, "rows_run": 0}  # fmt: skip
     kind = "pool" if workers > 1 else "serial"
     return {"kind": kind, "workers": workers, "why": f"batch path not used: {why}"}

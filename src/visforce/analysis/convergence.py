@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from visforce.core.jit import jit, jit_inline
+
 Array = NDArray[np.float64]
 
 
@@ -67,22 +69,23 @@ def settling(t: Array, e: Array, band: float) -> dict[str, float | None]:
                 "final": None}  # fmt: skip
     with np.errstate(invalid="ignore"):
         inside = np.isfinite(e) & (e <= band)
-    outside = np.flatnonzero(~inside)
-    if outside.size == 0:
+    n_in = int(np.count_nonzero(inside))
+    # the first sample inside and the last outside by argmax (no index arrays)
+    if n_in == n:
         settle: float | None = float(t[0])
-    elif outside[-1] == n - 1:
+    elif not inside[-1]:
         settle = None
     else:
-        settle = float(t[outside[-1] + 1])
-    entered = np.flatnonzero(inside)
+        last_out = n - 1 - int(np.argmin(inside[::-1]))
+        settle = float(t[last_out + 1])
     overshoot = None
-    if entered.size:
-        tail = e[entered[0] :]
+    if n_in:
+        tail = e[int(np.argmax(inside)) :]
         overshoot = finite_or_none(np.max(tail)) if np.all(np.isfinite(tail)) else None
     return {
         "settling_time": settle,
         "overshoot": overshoot,
-        "within_band_fraction": float(np.count_nonzero(inside)) / n,
+        "within_band_fraction": float(n_in) / n,
         "final": finite_or_none(e[-1]),
     }
 
@@ -138,3 +141,97 @@ def consecutive_trip(mask: Array, need: int) -> int | None:
     last_false = np.maximum.accumulate(np.where(mask, -1, k))
     idx = np.flatnonzero(k - last_false >= need)
     return int(idx[0]) if idx.size else None
+
+
+# ------------------------------------------------------------------ the monitors' one pass
+#: indices of :func:`first_trips`'s answer
+DIVERGED, LOST, PULLS, OUTSIDE, ROTATED = range(5)
+
+
+@jit_inline
+def _beyond(a, k, lim):
+    """``np.max(np.abs(a[k])) > lim`` (NaN in the row: the max is NaN, so False)."""
+    m = abs(a[k, 0])
+    nan = m != m
+    for j in range(1, a.shape[1]):
+        v = abs(a[k, j])
+        if v != v:
+            nan = True
+        elif v > m:
+            m = v
+    return (not nan) and m > lim
+
+
+@jit
+def _first_trips(N, on, qd, tau, qd_lim, tau_lim, lam, lam_lim, inclusive, need_lost, need_pull,
+                 x, W, H, a, big_lim, out):  # fmt: skip
+    """One pass of :func:`first_trips` over the N samples, the tests with ``on[i]`` only (out
+    (5,) int64; returns max |da|, 0 with ``on[4]`` False)."""
+    for i in range(5):
+        out[i] = -1
+    run = 0
+    count = 0
+    jump = 0.0
+    for k in range(N):
+        if on[0] and out[0] < 0 and (_beyond(qd, k, qd_lim) or _beyond(tau, k, tau_lim)):
+            out[0] = k
+        if on[1] or on[2]:
+            v = lam[k]
+            run = run + 1 if ((v <= lam_lim) if inclusive else (v < lam_lim)) else 0
+            if on[1] and out[1] < 0 and run >= need_lost:
+                out[1] = k
+            if v < 0.0:
+                count += 1
+            if on[2] and out[2] < 0 and count >= need_pull:
+                out[2] = k
+        if on[3] and out[3] < 0 and (x[k, 0] < 0.0 or x[k, 0] > W or x[k, 1] < 0.0 or x[k, 1] > H):
+            out[3] = k
+        if on[4]:
+            if out[4] < 0 and abs(a[k]) > big_lim:
+                out[4] = k
+            if k > 0:
+                d = abs(a[k] - a[k - 1])
+                if not d <= jump:  # larger, or NaN: NaN sticks (no comparison is true of it)
+                    jump = d if jump == jump else jump
+    return jump
+
+
+def first_trips(N: int, qd: Array | None, tau: Array | None, qd_lim: float, tau_lim: float,
+                lam: Array | None, lam_lim: float, inclusive: bool, need_lost: int | None,
+                need_pull: int | None, x: Array | None, size: tuple[float, float],
+                a: Array | None, big_lim: float) -> tuple[list[int | None], float]:  # fmt: skip
+    """The first sample of each elementwise test of :mod:`visforce.analysis.monitors`, in one
+    compiled pass over N samples (no temporaries), exactly as the NumPy expressions decide them.
+    A test whose input is None (or ``need_*`` None) is off: its answer is None.
+
+    Parameters
+    ----------
+    qd, tau : (N, n) rad/s, N m; qd_lim, tau_lim : the ``diverged`` bounds on ``max_j |.|``
+    lam : (N,) N; lam_lim : N, ``lam <= lam_lim`` (``inclusive``) or ``lam < lam_lim`` is lost
+    need_lost : samples lost in a row (``contact_lost``, as :func:`consecutive_trip`);
+    need_pull : samples with ``lam < 0`` in total (``surface_pulls``, :func:`cumulative_trip`)
+    x : (N, 2) px; size : (W, H) px, the image (``feature_lost``: outside ``[0, W] x [0, H]``)
+    a : (N,) rad, the angle of R; big_lim : rad (``|a| > big_lim``)
+
+    Returns
+    -------
+    first : list of 5 int or None
+        The first tripping sample of, by index, :data:`DIVERGED`, :data:`LOST`, :data:`PULLS`,
+        :data:`OUTSIDE`, :data:`ROTATED` (``|a| > big_lim``); None when it never trips. NaN
+        trips nothing (no comparison with it is true), as in NumPy.
+    jump : float, rad
+        ``max |a[k] - a[k - 1]|`` (``np.diff``'s differences); NaN when one is NaN, 0 for N < 2.
+    """
+
+    def arr(v, ndim):
+        return np.zeros((1,) * ndim) if v is None else np.ascontiguousarray(v, dtype=float)
+
+    has_lam = lam is not None
+    on = np.array([qd is not None and tau is not None, has_lam and need_lost is not None,
+                   has_lam and need_pull is not None, x is not None, a is not None])  # fmt: skip
+    out = np.empty(5, dtype=np.int64)
+    jump = _first_trips(int(N), on, arr(qd, 2), arr(tau, 2), float(qd_lim), float(tau_lim),
+                        arr(lam, 1), float(lam_lim), bool(inclusive), max(1, int(need_lost or 0)),
+                        int(need_pull or 0), arr(x, 2), float(size[0]), float(size[1]),
+                        arr(a, 1), float(big_lim), out)  # fmt: skip
+    return [int(k) if k >= 0 else None for k in out], float(jump)

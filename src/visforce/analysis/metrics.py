@@ -326,13 +326,14 @@ def _summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
     out["image_error_max_px"] = _max(e_img[half])
     out["image_error_final_px"] = float(e_img[-1]) if n else float("nan")
     e_f = log["lam"] - log["lam_d"]
+    abs_ef = np.abs(e_f)  # once: the window's max and the settling figures read it
     fw = t >= FORCE_WINDOW_START
     out["force_error_rms_N"] = safe_rms(e_f[fw])
-    out["force_error_max_N"] = _max(np.abs(e_f[fw]))
+    out["force_error_max_N"] = _max(abs_ef[fw])
     lam = log["lam"]
-    lw = t >= LAMBDA_WINDOW_START
-    out["lambda_min_N"] = float(np.min(lam[lw])) if lw.any() else float("nan")
-    out["lambda_max_N"] = float(np.max(lam[lw])) if lw.any() else float("nan")
+    late = lam[t >= LAMBDA_WINDOW_START]
+    out["lambda_min_N"] = float(np.min(late)) if late.size else float("nan")
+    out["lambda_max_N"] = float(np.max(late)) if late.size else float("nan")
     neg = negative_stretches(lam, setup.dt)
     out["lambda_negative_fraction"] = neg["fraction"]
     out["lambda_negative_longest_s"] = neg["longest"]
@@ -342,7 +343,7 @@ def _summarize(log: RunLog, setup: Setup) -> dict[str, Any]:
     out["image_settling_time_s"] = img["settling_time"]
     out["image_overshoot_px"] = img["overshoot"]
     out["image_within_band_fraction"] = img["within_band_fraction"]
-    frc = settling(t, np.abs(e_f), bands["force_band_N"])
+    frc = settling(t, abs_ef, bands["force_band_N"])
     out["force_settling_time_s"] = frc["settling_time"]
     out["force_overshoot_N"] = frc["overshoot"]
     out["force_error_final_N"] = frc["final"]

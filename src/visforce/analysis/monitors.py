@@ -39,9 +39,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from visforce.analysis.convergence import consecutive_trip, cumulative_trip, negative_stretches
+from visforce.analysis.convergence import (
+    DIVERGED,
+    LOST,
+    OUTSIDE,
+    PULLS,
+    ROTATED,
+    first_trips,
+    negative_stretches,
+)
 from visforce.core.jit import jit
-from visforce.core.planar import image_jac
+from visforce.core.planar import angles, image_jac, image_jac_c
 
 if TYPE_CHECKING:
     from visforce.runlog import RunLog
@@ -81,6 +89,49 @@ def _jacobians_along(Q, theta, out):
         image_jac(Q[k], theta[k], out[k])
 
 
+@jit
+def _clear_of(J, lim2):
+    """Whether ``sigma_min(J)`` as :func:`_sigma_min` computes it is surely >= sqrt(lim2), for
+    J (2, n): ``sigma_2^2 >= det(J J^T) / |J|_F^2`` (as ``sigma_1^2 <= |J|_F^2``), less a margin
+    of ``1e-6 |J|_F^2`` that covers the rounding of both computations (that of
+    :func:`_sigma_min` is at most ~1e-7 |J|_F^2: the square root of its discriminant's
+    ~16 eps |J|_F^4). False for a non-finite J."""
+    g00 = 0.0
+    g11 = 0.0
+    g01 = 0.0
+    for j in range(J.shape[1]):
+        g00 += J[0, j] * J[0, j]
+        g11 += J[1, j] * J[1, j]
+        g01 += J[0, j] * J[1, j]
+    F = g00 + g11
+    return (g00 * g11 - g01 * g01) / F - 1e-6 * F > lim2 * (1.0 + 1e-6)
+
+
+@jit
+def _both_jacobians_along(Q, theta_ki, theta_f, cp, sp, th, J_img, J_task, lim_img, lim_task):
+    """``J_img[k] = J_hat(Q[k]; theta_ki[k])`` and ``J_task[k] = J_m(Q[k]; theta_f[k])`` (the
+    structural form with the parameters ``[theta_f[k], theta_f[k]]``, built in ``th`` (2n,)),
+    from one angle cache ``cp``, ``sp`` (n,) a sample: :func:`~visforce.core.planar.image_jac_c`
+    gives :func:`~visforce.core.planar.image_jac`'s values from the same angles. Returns
+    whether every sample is :func:`_clear_of` ``lim_img`` and ``lim_task`` (squared bounds)."""
+    n = Q.shape[1]
+    store = J_img.shape[0] == Q.shape[0]  # else J_img, J_task (1, 2, n): the bound only
+    clear = True
+    for k in range(Q.shape[0]):
+        i = k if store else 0
+        angles(Q[k], cp, sp)
+        image_jac_c(cp, sp, theta_ki[k], J_img[i])
+        for j in range(n):
+            th[j] = theta_f[k, j]
+            th[n + j] = theta_f[k, j]
+        image_jac_c(cp, sp, th, J_task[i])
+        if clear:
+            clear = _clear_of(J_img[i], lim_img) and _clear_of(J_task[i], lim_task)
+        elif not store:
+            return False
+    return clear
+
+
 def _structural_jacobians(Q: Array, theta: Array) -> Array:
     """J(q; theta) of the planar n-link structural form (16) for many samples : (N, 2, n).
 
@@ -95,6 +146,34 @@ def _structural_jacobians(Q: Array, theta: Array) -> Array:
     J = np.empty((Q.shape[0], 2, Q.shape[1]))
     _jacobians_along(Q, theta, J)
     return J
+
+
+def _both_jacobians(Q: Array, theta_ki: Array, theta_f: Array, lim_img: float = 0.0,
+                    lim_task: float = 0.0, store: bool = True
+                    ) -> tuple[Array | None, Array | None, bool]:  # fmt: skip
+    """(J_hat, J_m_hat, clear): (N, 2, n) each, bit for bit ``_structural_jacobians(Q,
+    theta_ki)`` and ``_structural_jacobians(Q, np.hstack([theta_f, theta_f]))``, in one pass
+    (each sample's sines and cosines computed once, no stacked copy); ``clear``: no sample's
+    :func:`_sigma_min` can be below ``lim_img`` (px/rad) or ``lim_task`` (m/rad). With
+    ``store=False`` only ``clear`` is computed (the Jacobians are None; the pass ends at the
+    first sample not clear).
+
+    Parameters
+    ----------
+    Q : (N, n) rad, relative joint angles
+    theta_ki : (N, 2n) px, the image parameters
+    theta_f : (N, n) m, the estimated link lengths
+    """
+    Q = np.ascontiguousarray(Q, dtype=float)
+    N, n = Q.shape
+    rows = N if store else 1
+    J_img, J_task = np.empty((rows, 2, n)), np.empty((rows, 2, n))
+    clear = _both_jacobians_along(
+        Q, np.ascontiguousarray(theta_ki, dtype=float), np.ascontiguousarray(theta_f, dtype=float),
+        np.empty(n), np.empty(n), np.empty(2 * n), J_img, J_task, float(lim_img) ** 2,
+        float(lim_task) ** 2,
+    )  # fmt: skip
+    return (J_img, J_task, bool(clear)) if store else (None, None, bool(clear))
 
 
 def one_sided(setup: Setup) -> bool:
@@ -138,91 +217,80 @@ def trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
 
 
 def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
-    from visforce.estimators.kinematics import StructuralImageJacobian  # noqa: PLC0415
-
     m = setup.scenario.values["monitors"]
     out: dict[str, tuple[int, str]] = {}
     N = len(log.t)
     if N == 0:
         return out
-    if m["diverged"] != "off":
-        qd_max = np.max(np.abs(log["qd"]), axis=1)
-        tau_max = np.max(np.abs(log["tau"]), axis=1)
-        k = _first((qd_max > m["diverged_qd_max"]) | (tau_max > m["diverged_tau_max"]))
-        if k is not None:
-            out["diverged"] = (
-                k,
-                f"|qd| = {qd_max[k]:.4g} rad/s, |tau| = {tau_max[k]:.4g} N m beyond the bounds "
-                f"({m['diverged_qd_max']:g} rad/s, {m['diverged_tau_max']:g} N m)",
-            )
     lam = log["lam"]
-    if m["contact_lost"] != "off":
+    # every elementwise test in one compiled pass; the messages read the tripping sample
+    W, H = setup.scenario.values["camera"]["image_size"]
+    on = {k: m[k] != "off" for k in PRECEDENCE}
+
+    def col(key: str, monitor: str) -> Array | None:  # a column the monitor reads, if it is on
+        return log[key] if on[monitor] else None
+
+    first, jump_max = first_trips(
+        N, col("qd", "diverged"), col("tau", "diverged"), m["diverged_qd_max"],
+        m["diverged_tau_max"], lam, m["contact_lambda_min"], one_sided(setup),
+        _samples(m["contact_lost_time"], setup.dt) if on["contact_lost"] else None,
+        _samples(m["surface_pulls_time"], setup.dt) if on["surface_pulls"] else None,
+        col("x", "feature_lost"), (W, H), col("R_angle", "rotation_singular"),
+        math.radians(m["rotation_max_deg"]),
+    )  # fmt: skip
+    k = first[DIVERGED]
+    if k is not None:
+        qd_max, tau_max = np.max(np.abs(log["qd"][k])), np.max(np.abs(log["tau"][k]))
+        out["diverged"] = (
+            k,
+            f"|qd| = {qd_max:.4g} rad/s, |tau| = {tau_max:.4g} N m beyond the bounds "
+            f"({m['diverged_qd_max']:g} rad/s, {m['diverged_tau_max']:g} N m)",
+        )
+    k = first[LOST]
+    if k is not None:
         need = _samples(m["contact_lost_time"], setup.dt)
-        k = consecutive_trip(contact_lost_mask(lam, setup), need)
-        if k is not None:
-            lim = m["contact_lambda_min"]
-            out["contact_lost"] = (
-                k,
-                f"lambda <= {lim:g} N for {need * setup.dt:.3g} s in a row (lambda = "
-                f"{lam[k]:.4g} N): the tool left the one-sided surface"
-                if one_sided(setup)
-                else f"lambda < {lim:g} N for {need * setup.dt:.3g} s in a row "
-                f"(lambda = {lam[k]:.4g} N): the surface would have to pull",
-            )
-    if m["surface_pulls"] != "off":
+        lim = m["contact_lambda_min"]
+        out["contact_lost"] = (
+            k,
+            f"lambda <= {lim:g} N for {need * setup.dt:.3g} s in a row (lambda = "
+            f"{lam[k]:.4g} N): the tool left the one-sided surface"
+            if one_sided(setup)
+            else f"lambda < {lim:g} N for {need * setup.dt:.3g} s in a row "
+            f"(lambda = {lam[k]:.4g} N): the surface would have to pull",
+        )
+    k = first[PULLS]
+    if k is not None:
         need = _samples(m["surface_pulls_time"], setup.dt)
-        neg = lam < 0.0
-        k = cumulative_trip(neg, need)
-        if k is not None:
-            st = negative_stretches(lam[: k + 1], setup.dt)
-            out["surface_pulls"] = (
-                k,
-                f"lambda < 0 on {need * setup.dt:.3g} s in total, in {st['stretches']} "
-                f"stretch(es) (lambda = {lam[k]:.4g} N, min {float(np.min(lam[: k + 1])):.4g} N): "
-                "the two-sided surface pulls, a real one would let go",
-            )
+        st = negative_stretches(lam[: k + 1], setup.dt)
+        out["surface_pulls"] = (
+            k,
+            f"lambda < 0 on {need * setup.dt:.3g} s in total, in {st['stretches']} "
+            f"stretch(es) (lambda = {lam[k]:.4g} N, min {float(np.min(lam[: k + 1])):.4g} N): "
+            "the two-sided surface pulls, a real one would let go",
+        )
     if m["singular"] != "off":
-        c = setup.controller
-        Q = log["q"]
-        th_ki = log["theta_ki_hat"]
-        model = getattr(c, "image_model", None)
-        if th_ki.shape[1] == 0 or model is None:  # no estimated image Jacobian (baselines)
-            s_img = np.full(N, np.inf)
-        elif isinstance(model, StructuralImageJacobian):
-            s_img = _sigma_min(_structural_jacobians(Q, th_ki))
-        else:
-            J = np.array([model.jacobian(q, th) for q, th in zip(Q, th_ki, strict=True)])
-            s_img = _sigma_min(J)
-        tf = log["theta_f_hat"]
-        s_task = _sigma_min(_structural_jacobians(Q, np.hstack([tf, tf])))
-        bad_img = s_img < m["singular_image_min"]
-        bad_task = s_task < m["singular_task_min"]
-        k = _first(bad_img | bad_task)
-        if k is not None:
-            what = (
-                f"sigma_min(J_hat) = {s_img[k]:.4g} px/rad"
-                if bad_img[k]
-                else f"sigma_min(J_m_hat) = {s_task[k]:.4g} m/rad"
-            )
-            out["singular"] = (k, f"{what} below its threshold")
-    if m["feature_lost"] != "off":
-        W, H = setup.scenario.values["camera"]["image_size"]
+        found = _singular(log, setup, m)
+        if found is not None:
+            out["singular"] = found
+    k = first[OUTSIDE]
+    if k is not None:
         x = log["x"]
-        k = _first((x[:, 0] < 0) | (x[:, 0] > W) | (x[:, 1] < 0) | (x[:, 1] > H))
-        if k is not None:
-            out["feature_lost"] = (
-                k,
-                f"the feature at ({x[k, 0]:.1f}, {x[k, 1]:.1f}) px left the {W:g} x {H:g} image",
-            )
+        out["feature_lost"] = (
+            k,
+            f"the feature at ({x[k, 0]:.1f}, {x[k, 1]:.1f}) px left the {W:g} x {H:g} image",
+        )
     if m["rotation_singular"] != "off":
         a = log["R_angle"]
-        jump = np.zeros(N)
-        jump[1:] = np.abs(np.angle(np.exp(1j * np.diff(a))))
-        big = np.abs(a)
-        k = _first(
-            (jump > math.radians(m["rotation_jump_deg"]))
-            | (big > math.radians(m["rotation_max_deg"]))
-        )
+        lim_jump = math.radians(m["rotation_jump_deg"])
+        k = first[ROTATED]
+        # the wrapped jump |angle(exp(i da))| is never above |da| (to a few ulps): below the
+        # limit with a margin, no jump trips and the complex exponential waits for a message
+        maybe = not jump_max < lim_jump * (1.0 - 1e-9)
+        if maybe or k is not None:
+            jump = np.zeros(N)
+            jump[1:] = np.abs(np.angle(np.exp(1j * np.diff(a))))
+            if maybe:
+                k = _first((jump > lim_jump) | (np.abs(a) > math.radians(m["rotation_max_deg"])))
         if k is not None:
             out["rotation_singular"] = (
                 k,
@@ -230,6 +298,43 @@ def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
                 f"(changed {math.degrees(jump[k]):.1f} deg in one sample)",
             )
     return out
+
+
+def _singular(log: RunLog, setup: Setup, m: dict[str, Any]) -> tuple[int, str] | None:
+    """The ``singular`` monitor's first trip (sample, reason), or None."""
+    from visforce.estimators.kinematics import StructuralImageJacobian  # noqa: PLC0415
+
+    N = len(log.t)
+    Q = log["q"]
+    th_ki = log["theta_ki_hat"]
+    model = getattr(setup.controller, "image_model", None)
+    tf = log["theta_f_hat"]
+    lim_img, lim_task = m["singular_image_min"], m["singular_task_min"]
+    if isinstance(model, StructuralImageJacobian) and th_ki.shape[1] != 0:
+        # a bound on sigma_min first: where no sample can trip, neither the Jacobians nor
+        # their singular values are needed (the common case)
+        if _both_jacobians(Q, th_ki, tf, lim_img, lim_task, store=False)[2]:
+            return None
+        J_img, J_task, _ = _both_jacobians(Q, th_ki, tf)  # one pass over the log's angles
+        s_img, s_task = _sigma_min(J_img), _sigma_min(J_task)
+    else:
+        if th_ki.shape[1] == 0 or model is None:  # no estimated image Jacobian (baselines)
+            s_img = np.full(N, np.inf)
+        else:
+            J = np.array([model.jacobian(q, th) for q, th in zip(Q, th_ki, strict=True)])
+            s_img = _sigma_min(J)
+        s_task = _sigma_min(_structural_jacobians(Q, np.hstack([tf, tf])))
+    bad_img = s_img < lim_img
+    bad_task = s_task < lim_task
+    k = _first(bad_img | bad_task)
+    if k is None:
+        return None
+    what = (
+        f"sigma_min(J_hat) = {s_img[k]:.4g} px/rad"
+        if bad_img[k]
+        else f"sigma_min(J_m_hat) = {s_task[k]:.4g} m/rad"
+    )
+    return k, f"{what} below its threshold"
 
 
 def unreachable_time(setup: Setup) -> tuple[float, str] | None:

@@ -20,12 +20,96 @@ law's model and data) at every call; for the law's five stages that was ~1.7 us 
 
 ``NUMBA_DISABLE_JIT=1`` in the environment runs the very same functions as plain Python: the
 readable path for debugging (set it before ``visforce`` is imported).
+
+The on-disk cache is keyed by the kernels' sources (:func:`cache_dir`). Numba judges a cached
+function fresh by its *own* file only, but a compiled caller holds the machine code of every
+kernel it inlined from other files: after an edit to ``core/plant.py`` the cached compiled loop
+of ``fast/loop.py`` would still run the old plant (or crash, for a changed signature). So the
+cache lives in a directory named by a digest of every source file that defines or compiles
+kernels (:func:`kernel_sources_digest`): any edit to one of them, or a new release, compiles
+afresh into a new directory (of the older ones the two most recent stay, for a process still
+running on them); other edits keep the cache.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
 import numba as nb
 from numba._dispatcher import compute_fingerprint
+
+#: the package whose kernel sources key the cache
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def kernel_sources_digest(root: Path = PACKAGE_ROOT) -> str:
+    """A digest (16 hex digits) of every ``.py`` file under ``root`` that defines or compiles
+    Numba kernels (its text names ``numba`` or imports ``visforce.core.jit``), with its path."""
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_bytes()
+        if b"numba" in text or b"core.jit import" in text:
+            h.update(path.relative_to(root).as_posix().encode() + b"\0" + text + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _writable(d: Path) -> bool:
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / f".write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+        return True
+    except OSError:
+        return False
+
+
+def cache_dir(digest: str, root: Path = PACKAGE_ROOT) -> Path:
+    """Where the compiled kernels of sources ``digest`` are cached.
+
+    ``$NUMBA_CACHE_DIR/visforce-<digest>`` when that variable is set; else
+    ``<package>/__pycache__/numba-<digest>`` when writable (a source checkout), else
+    ``$XDG_CACHE_HOME/visforce/numba-<digest>`` (default ``~/.cache``; an installed package).
+    """
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    if user:
+        return Path(user) / f"visforce-{digest}"
+    here = root / "__pycache__" / f"numba-{digest}"
+    if _writable(here.parent):
+        return here
+    xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(xdg) / "visforce" / f"numba-{digest}"
+
+
+#: directories of other digests kept beside the current one (another process, e.g. a sweep
+#: started before an edit, may still use them); older ones are removed
+KEEP_OLD_CACHES = 2
+
+
+def _use_cache_dir() -> Path:
+    """Point Numba's cache at :func:`cache_dir` of the current sources (before any kernel is
+    decorated: this module is the first the kernel modules import) and remove the directories
+    of other digests beside it but the :data:`KEEP_OLD_CACHES` most recently modified."""
+    digest = kernel_sources_digest()
+    d = cache_dir(digest)
+    nb.config.CACHE_DIR = str(d)
+    prefix = d.name.rsplit("-", 1)[0] + "-"
+    try:
+        others = [o for o in d.parent.iterdir()
+                  if o.name.startswith(prefix) and o.name != d.name and o.is_dir()]  # fmt: skip
+        others.sort(key=lambda o: o.stat().st_mtime, reverse=True)
+        for old in others[KEEP_OLD_CACHES:]:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        pass
+    return d
+
+
+#: the cache directory of this process's kernels
+CACHE_DIR = _use_cache_dir()
 
 #: the decorator of every compiled kernel
 jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)

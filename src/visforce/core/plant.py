@@ -21,6 +21,15 @@ orthogonal to every joint's motion) gives inf/NaN, so a run that reaches either 
 status rather than an exception.
 
 Integration: classical RK4 under a held torque (zero-order hold), ``substeps`` steps per period.
+
+Two versions, one mathematics: :func:`prepare`, :func:`solve`, :func:`accel` and the RK4 period
+dispatch on ``PlantModel.kind`` (a run-time int: one predictable branch) to the general kernels
+above (:data:`GENERAL`, any n) or to their closed form for a 2-link arm (:data:`TWO_LINK`,
+:mod:`visforce.core.plant2`: the same terms in scalars, M inverted by its adjugate, the RK4
+stages unrolled; the plant of a 10 s planar run ~3.4 ms instead of ~9.1 ms, measured on the
+2-core development machine). It is kept for speed only and held to the general kernels in
+``tests/test_plant2.py``. :func:`make_plant` picks the closed form for every 2-link arm unless
+:data:`FORCE_GENERAL` is set (the test hook that runs a 2-link arm through the general kernels).
 """
 
 from __future__ import annotations
@@ -34,19 +43,29 @@ import numpy as np
 from visforce.core.jit import jit, jit_inline
 from visforce.core.linalg import chol_factor, chol_solve
 from visforce.core.planar import dynamics, kinematics, true_theta_d
+from visforce.core.plant2 import accel2, prepare2, rk4_2, solve2
 from visforce.core.surface import surface_eval
 
+#: ``PlantModel.kind``: the general kernels, any n
+GENERAL = 0
+#: ``PlantModel.kind``: the closed-form 2-link kernels of :mod:`visforce.core.plant2`
+TWO_LINK = 2
+#: test hook: when True, :func:`make_plant` builds every model with kind GENERAL
+FORCE_GENERAL = False
+
 #: lengths (n,) m; theta (p,) true dynamic parameters (A, Pi, mu used); gravity m/s^2;
-#: B (n, n) N m s/rad; Bt (2, 2) N s/m; baumgarte 1/s; skind int; spar (2,) surface params
+#: B (n, n) N m s/rad; Bt (2, 2) N s/m; baumgarte 1/s; skind int; spar (2,) surface params;
+#: kind int, the kernels that step it (GENERAL or TWO_LINK)
 PlantModel = namedtuple(
-    "PlantModel", ["lengths", "theta", "gravity", "B", "Bt", "baumgarte", "skind", "spar"]
+    "PlantModel", ["lengths", "theta", "gravity", "B", "Bt", "baumgarte", "skind", "spar", "kind"]
 )
 
 #: preallocated work arrays of :func:`accel` and :func:`step` (see :func:`make_data`): r (2,),
 #: J (2, n), jd (2,) = Jdot qd, g (2,), H (2, 2) of Psi, M (n, n), nv (n,) = n(q, qd),
-#: K (n+1, n+1) the Cholesky factor, b (n+1,) = u, D (n,) = d^T J_m, Dv (n,) = v of the Schur
-#: complement, rd (2,) the tool velocity, fr (2,) B_t rd, cd (2,) = (c, D v), cp, sp (n,) cos and
-#: sin of the absolute angles; qs (n,), V, A (4, n) the RK4 stages; a4 (n,) scratch
+#: K (n+1, n+1) the Cholesky factor (M^-1 for kind TWO_LINK), b (n+1,) = u, D (n,) = d^T J_m,
+#: Dv (n,) = v of the Schur complement, rd (2,) the tool velocity, fr (2,) B_t rd, cd (2,) =
+#: (c, D v), cp, sp (n,) cos and sin of the absolute angles; qs (n,), V, A (4, n) the RK4 stages
+#: (general kind only); a4 (n,) scratch
 PlantData = namedtuple(
     "PlantData",
     [
@@ -84,7 +103,7 @@ def make_data(model: PlantModel) -> PlantData:
     )  # fmt: skip
 
 
-def make_plant(plant) -> tuple[PlantModel, PlantData]:
+def make_plant(plant, kind: int | None = None) -> tuple[PlantModel, PlantData]:
     """The kernels' model and work arrays of a :class:`visforce.plant.ConstrainedPlant`.
 
     Parameters
@@ -92,12 +111,20 @@ def make_plant(plant) -> tuple[PlantModel, PlantData]:
     plant : ConstrainedPlant
         Its surface must have a kernel kind (:class:`~visforce.surface.PlaneSurface`,
         :class:`~visforce.surface.SineSurface`).
+    kind : int, optional
+        GENERAL or TWO_LINK (2 links only); default TWO_LINK for a 2-link arm (GENERAL when
+        :data:`FORCE_GENERAL` is set), else GENERAL.
 
     Returns
     -------
     (PlantModel, PlantData)
     """
     arm = plant.arm
+    n = int(arm.n)
+    if kind is None:
+        kind = TWO_LINK if n == 2 and not FORCE_GENERAL else GENERAL
+    if kind not in (GENERAL, TWO_LINK) or (kind == TWO_LINK and n != 2):
+        raise ValueError(f"plant kind {kind} is not one for a {n}-link arm")
     f64 = np.float64
     model = PlantModel(
         lengths=np.ascontiguousarray(arm.link_lengths, dtype=f64),
@@ -111,6 +138,7 @@ def make_plant(plant) -> tuple[PlantModel, PlantData]:
         baumgarte=float(plant.baumgarte),
         skind=int(plant.surface.kind),
         spar=np.ascontiguousarray(plant.surface.params, dtype=f64),
+        kind=int(kind),
     )
     return model, make_data(model)
 
@@ -224,7 +252,10 @@ def contact_accel(M, nv, J, jd, B, Bt, psi, g, H, w, qd, tau, qdd, L, u, v, D, r
 def prepare(model, data, q, qd):
     """The torque-independent half of the planar plant's KKT solve at (q, qd) into ``data``
     (kinematics, dynamics, the surface, :func:`contact_prepare`); :func:`solve` finishes it
-    for a torque. Returns 0, or 1 when the mass matrix is not positive definite."""
+    for a torque (the closed form :func:`~visforce.core.plant2.prepare2` for kind TWO_LINK).
+    Returns 0, or 1 when the mass matrix is not positive definite."""
+    if model.kind == TWO_LINK:
+        return prepare2(model, data, q, qd)
     kinematics(model.lengths, q, qd, data.r, data.J, data.jd, data.cp, data.sp)
     dynamics(model.theta, data.cp, data.sp, qd, model.gravity, data.M, data.nv)
     psi = surface_eval(model.skind, model.spar, data.r, data.g, data.H)
@@ -236,6 +267,8 @@ def prepare(model, data, q, qd):
 @jit_inline
 def solve(model, data, tau, qdd):
     """lambda : N and qdd (n,) out under tau (n,) N m at the state :func:`prepare` prepared."""
+    if model.kind == TWO_LINK:
+        return solve2(model, data, tau, qdd)
     return contact_solve(data.K, data.nv, data.D, data.Dv, data.cd, tau, qdd, data.b)
 
 
@@ -259,6 +292,8 @@ def accel(model, data, q, qd, tau, qdd):
         lambda : N, the contact force along d (> 0: the surface pushes). NaN (and qdd NaN) when
         the mass matrix is not positive definite.
     """
+    if model.kind == TWO_LINK:
+        return accel2(model, data, q, qd, tau, qdd)
     prepare(model, data, q, qd)
     return solve(model, data, tau, qdd)
 
@@ -290,6 +325,9 @@ def _rk4(model, data, q, qd, tau, dt, substeps, prepared):
     dt : float, s
     substeps : int
     """
+    if model.kind == TWO_LINK:
+        rk4_2(model, data, q, qd, tau, dt, substeps, prepared)
+        return
     n = q.shape[0]
     h = dt / substeps
     hh = 0.5 * h

@@ -142,8 +142,8 @@ class Prepared:
                  "kept", "kst", "q")  # fmt: skip
 
 
-def prepare(setup, duration: float | None = None, chunk: int | None = None,
-            columns=None, buffers: dict | None = None) -> Prepared:  # fmt: skip
+def prepare(setup, duration: float | None = None, chunk: int | None = None, columns=None,
+            buffers: dict | None = None, inputs: dict | None = None) -> Prepared:  # fmt: skip
     """Everything the compiled loop needs for one run of ``setup`` (Python, before the loop).
 
     Parameters as :func:`simulate_fast`, and
@@ -155,6 +155,12 @@ def prepare(setup, duration: float | None = None, chunk: int | None = None,
         A cache of log arrays to reuse, keyed by shape (a thread's own, run after run): the
         rows are written before they are read, so a reused array needs no filling. A log made
         with it is only valid until the next run that uses the same ``buffers``.
+    inputs : dict, optional
+        A cache of the inputs that do not depend on the noise seed - the sample times and the
+        reference's samples (kept for the setup's reference and duration), the plant kernels'
+        model and work arrays (for its plant) - for a setup built once and rerun with new
+        seeds (:class:`visforce.fast.batch.RowCache`, one per thread). The samples are read
+        only, by the loop and the log: shared run after run.
     """
     why = supported(setup)
     if why:
@@ -172,15 +178,10 @@ def prepare(setup, duration: float | None = None, chunk: int | None = None,
     c = setup.controller
     setup.reset()  # as the Python engine: a rerun of the setup is the same run
     sens = setup.sensors
-    p.t = t = np.arange(N) * dt
-    # C order for every path (a surface path's samples come F-ordered): one compiled signature
-    p.ref_x, p.ref_v, ref_a = (
-        np.ascontiguousarray(a, dtype=float) for a in setup.reference.path.samples(t)
-    )
-    p.ref_l = setup.reference.force.samples(t)
+    p.t, p.ref_x, p.ref_v, ref_a, p.ref_l = _reference(setup, N, dt, inputs)
     img, fn = draw_noise(sens, N)
     n = setup.plant.n
-    pm, pd = _plant.make_plant(setup.plant)
+    pm, pd = _plant_of(setup, inputs)
     sm, sd = make_sensors(sens)
     lm, ld = c.model, c.data
     widths = {"q": n, "qd": n, "x": 2, "x_meas": 2, "xdot": 2, "xdot_meas": 2, "lam": None,
@@ -206,6 +207,36 @@ def prepare(setup, duration: float | None = None, chunk: int | None = None,
     p.args = (p.kst, dt, int(setup.substeps), pm, pd, cam, sm, sd, lm, ld, img, fn, p.ref_x,
               p.ref_v, ref_a, p.ref_l, q, qd, w, p.out)  # fmt: skip
     return p
+
+
+def _reference(setup, N: int, dt: float, inputs: dict | None) -> tuple[Array, ...]:
+    """(t (N,) s, x_d (N, 2) px, xdot_d (N, 2) px/s, xddot_d (N, 2) px/s^2, lambda_d (N,) N):
+    the sample times and the reference there, from ``inputs`` when it holds them for this
+    setup's reference, N and dt (else computed, and kept there)."""
+    key = (setup.reference, N, dt)
+    if inputs is not None:
+        got = inputs.get("reference")
+        if got is not None and got[0][0] is key[0] and got[0][1:] == key[1:]:
+            return got[1]
+    t = np.arange(N) * dt
+    # C order for every path (a surface path's samples come F-ordered): one compiled signature
+    x, v, a = (np.ascontiguousarray(r, dtype=float) for r in setup.reference.path.samples(t))
+    out = (t, x, v, a, setup.reference.force.samples(t))
+    if inputs is not None:
+        inputs["reference"] = (key, out)
+    return out
+
+
+def _plant_of(setup, inputs: dict | None):
+    """The plant kernels' (model, work arrays) of ``setup.plant``, kept in ``inputs`` for
+    it: the work arrays are written before they are read at every sample (as
+    :class:`~visforce.fast.FastPlant` reuses them across resets), the model is read only."""
+    if inputs is None:
+        return _plant.make_plant(setup.plant)
+    got = inputs.get("plant")
+    if got is None or got[0] is not setup.plant:
+        got = inputs["plant"] = (setup.plant, _plant.make_plant(setup.plant))
+    return got[1]
 
 
 def advance(p: Prepared, progress=None, stop=None) -> bool:
