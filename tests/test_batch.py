@@ -139,11 +139,16 @@ def test_sweep_table_row_for_row_identical(base, tmp_path):
 
 
 def test_batch_rows_in_processes_are_the_same(base, tmp_path, monkeypatch):
-    """VISFORCE_SWEEP_BATCH_WORKERS=processes: the batch rows in 2 processes, the same table."""
+    """The batch rows in 2 processes (the default) and in 2 threads
+    (VISFORCE_SWEEP_BATCH_WORKERS=threads): the same table."""
     varies = [parse_vary(v) for v in VARIES[:3]]
     kw = {"progress": False, "figures": False, "workers": 2, "batch": True}
+    monkeypatch.setenv("VISFORCE_SWEEP_BATCH_WORKERS", "threads")
     threads = run_sweep(base, 12, varies, tmp_path / "t", **kw)
-    monkeypatch.setenv("VISFORCE_SWEEP_BATCH_WORKERS", "processes")
+    assert json.loads((tmp_path / "t" / "sweep.json").read_text())["path"]["workers_are"] == (
+        "threads"
+    )
+    monkeypatch.delenv("VISFORCE_SWEEP_BATCH_WORKERS")
     procs = run_sweep(base, 12, varies, tmp_path / "p", **kw)
     assert procs == threads
     path = json.loads((tmp_path / "p" / "sweep.json").read_text())["path"]

@@ -35,10 +35,12 @@ STREAM_S = 5.0
 #: (benchmarks/bench_sweep.py compares the two paths through it)
 BATCH_ENV = "VISFORCE_SWEEP_BATCH"
 
-#: what runs the batch path's ``--workers`` (more than 1): ``"threads"`` of this process or
-#: ``"processes"`` of one thread each (benchmarks/bench_sweep.py ``new-procs``); the environment
-#: variable BATCH_WORKERS_ENV overrides it for a process
-BATCH_WORKERS = "threads"
+#: what runs the batch path's ``--workers`` (more than 1): ``"processes"`` of one thread each
+#: (the default: no GIL shared between the rows' Python parts; 10000 planar rows on 2 cores in
+#: 64 s against 70 s with threads, the same table, measured on the 2-core development machine)
+#: or ``"threads"`` of this process (benchmarks/bench_sweep.py ``new-threads``, ``new-procs``);
+#: the environment variable BATCH_WORKERS_ENV overrides it for a process
+BATCH_WORKERS = "processes"
 BATCH_WORKERS_ENV = "VISFORCE_SWEEP_BATCH_WORKERS"
 
 
@@ -208,8 +210,8 @@ def run_sweep(
 
     ``batch`` (default: True unless the environment sets ``VISFORCE_SWEEP_BATCH=0``): without a
     scheduler, run the rows through the batched compiled path (:mod:`visforce.fast.batch`) in
-    ``workers`` threads (1: one thread, serial; :data:`BATCH_WORKERS`, or the environment's
-    ``VISFORCE_SWEEP_BATCH_WORKERS=processes``: ``workers`` processes of one thread each) where
+    ``workers`` processes of one thread each (1: this thread, serial; :data:`BATCH_WORKERS`, or
+    the environment's ``VISFORCE_SWEEP_BATCH_WORKERS=threads``: ``workers`` threads) where
     it applies - the base scenario's setup runs in the compiled loop (not a baseline) - else as
     before, serial or in a pool of ``workers`` processes. The rows are the same value for
     value. ``sweep.json`` says which in ``"path"``: ``{"kind": "batch" | "serial" | "pool" |

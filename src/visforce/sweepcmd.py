@@ -8,6 +8,7 @@ as for every command (:mod:`visforce.cli`).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from typing import Any
@@ -49,7 +50,9 @@ def add_parser(sub: Any, force_help: str) -> argparse.ArgumentParser:
     w.add_argument("--force", action="store_true", help=force_help)
     w.add_argument("--seed", type=int, help="root seed of the SeedSequence (sim.seed)")
     w.add_argument("--duration", type=float, help="simulated seconds per run")
-    w.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    ncpu = os.cpu_count() or 1
+    w.add_argument("--workers", type=int, default=ncpu,
+                   help=f"worker processes (default: every CPU, here {ncpu})")  # fmt: skip
     w.add_argument(
         "--scheduler",
         metavar="ADDR",
