@@ -57,14 +57,12 @@ def kernel_sources_digest(root: Path = PACKAGE_ROOT) -> str:
 
 
 def _writable(d: Path) -> bool:
+    """Whether ``d`` exists (made if need be) and this process may write in it."""
     try:
         d.mkdir(parents=True, exist_ok=True)
-        probe = d / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-        return True
     except OSError:
         return False
+    return os.access(d, os.W_OK | os.X_OK)
 
 
 def cache_dir(digest: str, root: Path = PACKAGE_ROOT) -> Path:

@@ -15,7 +15,7 @@ from visforce.spatial.belief_kernels import BLOCK
 from visforce.spatial.logcols import check_log_memory, log_columns, row_floats
 from visforce.spatial.regressor import n_theta_d
 from visforce.spatial.schema import arm_info
-from visforce.spatial.world import build_world
+from visforce.spatial.world import build_world, true_marker_offsets
 
 
 def _feature_dof(offsets: np.ndarray) -> int:
@@ -55,7 +55,7 @@ def check_world(values: Mapping[str, Any]) -> None:
     if any(a != int(a) for a in axes) or len(set(axes)) != len(axes):
         raise ScenarioError("estimates.axes", f"must be distinct whole numbers 0..2, got {axes}")
     n, C = info["n"], v["camera"]["count"]
-    offsets = np.array([r["tool_offset"], *mk["offsets"]], dtype=float)
+    offsets = true_marker_offsets(v)
     P = offsets.shape[0]
     kappa = 2 * P * C
     if kappa > n:

@@ -133,9 +133,12 @@ class SpatialMujocoPlant(MujocoContact):
         return float(self.surface.value(r) / np.linalg.norm(self.surface.gradient(r)))
 
 
-def world_plant(v, arm: SpatialArm, surface, pinholes: list) -> SpatialMujocoPlant:
+def world_plant(
+    v, arm: SpatialArm, surface, pinholes: list, markers: ArrayLike
+) -> SpatialMujocoPlant:
     """The MuJoCo plant of a validated spatial scenario (``plant.kind = "mujoco"``): the true
-    arm and surface, the markers (``robot.tool_offset`` and ``markers.offsets``) as sites and,
+    arm and surface, the ``markers`` ((P, 3) m flange-frame offsets, row 0 the tool point:
+    :func:`visforce.spatial.world.true_marker_offsets`) as sites and,
     for ``sensors.features = "rendered"``, as emissive spheres seen by a camera ``camera<c>``
     per true pinhole (``camera.image_size``). Keys checked by
     :func:`~visforce.spatial.plant_keys.check_plant_keys`."""
@@ -144,7 +147,6 @@ def world_plant(v, arm: SpatialArm, surface, pinholes: list) -> SpatialMujocoPla
     from visforce.spatial.mujoco_mjcf import MARKER_COLORS  # noqa: PLC0415
 
     p = v["plant"]
-    markers = np.array([v["robot"]["tool_offset"], *v["markers"]["offsets"]], dtype=float)
     extra: dict = {}
     if v["sensors"]["features"] == "rendered":
         if markers.shape[0] > len(MARKER_COLORS):

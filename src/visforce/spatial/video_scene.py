@@ -16,8 +16,7 @@ from visforce.core.camera3 import PinholeCamera
 from visforce.render import camera_to_mjcf
 from visforce.spatial.mujoco_mjcf import MARKER_COLORS, VIDEO_MARKER_RADIUS, spatial_mjcf
 from visforce.spatial.surfaces import Plane3, Sphere
-from visforce.spatial.urdf import load_arm
-from visforce.spatial.world import make_surface, true_pinholes
+from visforce.spatial.world import make_surface, true_arm, true_marker_offsets, true_pinholes
 
 Array = NDArray[np.float64]
 
@@ -47,15 +46,12 @@ def spatial_video_scene(values: Any) -> tuple[str, list[str], Any]:
         MuJoCo's qpos of a joint vector q (the joints are Pinocchio's, in its order: a copy).
     """
     v = values if isinstance(values, Mapping) else values.values
-    r, s, mk = v["robot"], v["surface"], v["markers"]
-    com = None if r["tool_com"] == "half" else r["tool_com"]
-    arm = load_arm(r["urdf"], tool_offset=r["tool_offset"], tool_mass=r["tool_mass"],
-                   tool_com=com, flange=r["flange"], damping=r["joint_friction"],
-                   gravity=r["gravity"])  # fmt: skip
+    r, s = v["robot"], v["surface"]
+    arm = true_arm(v)
     surface, _meta = make_surface(s["kind"], s, "surface.")
     if not isinstance(surface, (Plane3, Sphere)):
         raise ValueError(f"surface.kind {s['kind']!r}: the video scene has plane and sphere")
-    markers = np.array([r["tool_offset"], *mk["offsets"]], dtype=float)
+    markers = true_marker_offsets(v)
     tip = surface.project(np.asarray(r["start_tip"], dtype=float))
     aim = 0.5 * (tip + np.array([0.0, 0.0, 0.4]))
     W, H, f = 640, 480, 240.0 / math.tan(math.radians(25.0))

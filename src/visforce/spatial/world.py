@@ -282,6 +282,21 @@ def _path_kind(believed_kind: str, task_path: str) -> str:
     return {"plane": "line", "sphere": "arc"}.get(believed_kind, task_path)
 
 
+def true_arm(v: Mapping[str, Any]) -> SpatialArm:
+    """The TRUE arm of spatial scenario values: the URDF with the grasped tool (its offset, mass
+    and centre of mass), the joint friction and gravity of ``robot.*``."""
+    r = v["robot"]
+    com = None if r["tool_com"] == "half" else r["tool_com"]
+    return load_arm(r["urdf"], tool_offset=r["tool_offset"], tool_mass=r["tool_mass"],
+                    tool_com=com, flange=r["flange"], damping=r["joint_friction"],
+                    gravity=r["gravity"])  # fmt: skip
+
+
+def true_marker_offsets(v: Mapping[str, Any]) -> Array:
+    """(P, 3) m: the TRUE marker offsets in the flange frame, row 0 the tool point."""
+    return np.array([v["robot"]["tool_offset"], *v["markers"]["offsets"]], dtype=float)
+
+
 def build_world(values: Any) -> SpatialWorld:
     """The world of a validated spatial scenario (its ``values`` or the Scenario itself).
 
@@ -294,24 +309,21 @@ def build_world(values: Any) -> SpatialWorld:
     v = values if isinstance(values, Mapping) else values.values
     r, s, c, mk, t, e = (v[k] for k in ("robot", "surface", "camera", "markers", "task",
                                         "estimates"))  # fmt: skip
-    com = None if r["tool_com"] == "half" else r["tool_com"]
-    arm = load_arm(r["urdf"], tool_offset=r["tool_offset"], tool_mass=r["tool_mass"],
-                   tool_com=com, flange=r["flange"], damping=r["joint_friction"],
-                   gravity=r["gravity"])  # fmt: skip
+    arm = true_arm(v)
     surface, meta = make_surface(s["kind"], s, "surface.")
     check_plant_keys(v)
     p0, q0 = _start(v, arm, surface)
 
     pinholes = true_pinholes(v)
+    markers = true_marker_offsets(v)
     if v["plant"]["kind"] == "mujoco":  # the same arm, surface, markers on MuJoCo's contact
         from visforce.spatial.mujoco_plant import world_plant  # noqa: PLC0415 (mujoco: lazy)
 
-        plant: Any = world_plant(v, arm, surface, pinholes)
+        plant: Any = world_plant(v, arm, surface, pinholes, markers)
     else:
         plant = SpatialPlant(arm, surface, v["contact"]["friction"], v["contact"]["baumgarte"])
     cameras = pinholes if c["model"] == "pinhole" else [AffineCamera.from_pinhole(cam, p0)
                                                         for cam in pinholes]  # fmt: skip
-    markers = np.array([r["tool_offset"], *mk["offsets"]], dtype=float)
     P, C = markers.shape[0], len(cameras)
     names = ["tip", *mk["names"]]
 
@@ -381,7 +393,8 @@ def build_world(values: Any) -> SpatialWorld:
         joint_limits=lim, q_rest=q_rest, q_span=lim[:, 1] - lim[:, 0],
         truth_meta={
             "tool_offset": list(r["tool_offset"]), "tool_mass": r["tool_mass"],
-            "tool_com": (np.asarray(r["tool_offset"]) / 2).tolist() if com is None else com,
+            "tool_com": (np.asarray(r["tool_offset"]) / 2).tolist() if r["tool_com"] == "half"
+            else r["tool_com"],
             "normal": meta["normal"] if meta["kind"] == "plane" else None, "surface": meta,
             "joint_friction": arm.damping.tolist(), "contact_friction": v["contact"]["friction"],
             "markers": markers.tolist(), "camera_model": c["model"],
