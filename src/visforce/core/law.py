@@ -25,9 +25,11 @@ argument per array member (~870 for :func:`law_begin`) at every call: a 10 s pla
 37 ms instead of 20 ms. Inlined by LLVM, the first compilation is as with calls (~59 s of CPU for
 the first planar run from an empty cache, both ways) and the run back at ~20 ms (measured on
 the 2-core development machine; CPU time). :func:`visforce.core.law_planar.law_step` is the
-whole period for the planar belief, compiled into one kernel; a spatial arm's belief runs in
-Python (Pinocchio) between the compiled stages, called through :func:`law_begin_k`,
-:func:`law_qr_ddot_k` and :func:`law_end_k`.
+whole period for the planar belief, compiled into one kernel (for a 2-link arm with the
+structural belief it runs :mod:`visforce.core.law2`, this module's mathematics written out in
+scalars, held bit for bit to these stages by ``tests/test_law2.py``: an edit here needs the same
+edit there); a spatial arm's belief runs in Python (Pinocchio) between the compiled stages,
+called through :func:`law_begin_k`, :func:`law_qr_ddot_k` and :func:`law_end_k`.
 
 ::
 

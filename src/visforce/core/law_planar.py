@@ -6,9 +6,12 @@ take the controller's belief of the period from ``data``. For a planar arm that 
 compiled here, from the measured q, qd and the current estimates only (never the plant's truth):
 :func:`_planar_belief` (``Jh``, ``Jmh``, ``d_hat``, ``Yf``, ``Ymd``, ``Yki``), :func:`_planar_rates`
 (``Jhd``, ``Jmd`` for the directional qr_ddot) and ``Yd`` (the structural regressor of SPEC 8 or
-the RBF networks of eq. 57). :func:`law_step` strings them into one kernel, which
+the RBF networks of eq. 57). :func:`law_step_general` strings them into one kernel, the stages
+inlined into it by LLVM. :func:`law_step`, which
 :class:`~visforce.control.cheah2010.Cheah2010Controller`, :class:`~visforce.fast.FastController`
-and the compiled loop (:mod:`visforce.fast.loop`) call; the stages are inlined into it by LLVM.
+and the compiled loop (:mod:`visforce.fast.loop`) call, runs it, or, for a 2-link arm with the
+structural belief, the same period written out in scalars (:mod:`visforce.core.law2`, equal to
+it bit for bit and twice as fast).
 A spatial arm's belief runs in Python (Pinocchio) between the compiled stages
 (:mod:`visforce.spatial.controller`).
 """
@@ -21,6 +24,7 @@ from visforce.core import planar
 from visforce.core.belief import image_jac, image_jac_dot, image_regressor, normal_regressor
 from visforce.core.jit import jit_inline, jit_stage
 from visforce.core.law import law_begin, law_end
+from visforce.core.law2 import applies, law_step2
 from visforce.core.law_model import DYN_RBF, OK, QRDD_DIRECTIONAL
 from visforce.core.law_qrdd import law_qr_ddot
 from visforce.core.neural_dynamics import rbf_dynamics_regressor
@@ -83,6 +87,15 @@ def law_step(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
         :data:`OK`, or :data:`SINGULAR` when ``Jh Jh^T + mu^2 I`` or ``Jmh Jh+`` is exactly
         singular (nothing is updated then, tau is NaN).
     """
+    if applies(model):  # n = 2, the structural belief: the same period in scalars
+        return law_step2(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau)
+    return law_step_general(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau)
+
+
+@jit_stage
+def law_step_general(model, data, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
+    """:func:`law_step` by the general stages, whatever the model (the definition that
+    :func:`visforce.core.law2.law_step2` is held to)."""
     d = data
     _planar_belief(model, d, q, qd)
     code = law_begin(model, d, q, qd, x, xdot, lam, x_d, xd_d, lam_d)
