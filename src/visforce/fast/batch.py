@@ -34,15 +34,16 @@ the 2-core development machine, medians (``python benchmarks/bench_sweep.py --br
 before -> after the row cache and the compiled monitor pass: the row's scenario 1.1 -> 0.01 ms,
 build 0.66 -> 0.03, :func:`~visforce.fast.loop.prepare` 1.3 -> 0.6 (0.45 of it the noise
 draws, which NumPy makes without the GIL), the monitors 2.3 -> 0.85 (0.4 of it the compiled,
-GIL-free sigma_min bound), the summary 0.5: 5.9 -> 2.0 ms beside the compiled loop's ~11-18 ms.
+GIL-free sigma_min bound), the summary 0.5: 5.9 -> 2.0 ms beside the compiled loop's ~7 ms
+(~10 ms before the 2-link law in scalars, :mod:`visforce.core.law2`).
 One compiled call per chunk of one run, not one call over many runs: the models and work
 arrays are per-run namedtuples (the core's Model/Data design) and a call costs ~4 us, so
 stacking runs into one kernel would save nothing measurable. (``numba.prange`` needs Numba's
 runtime, which the kernels are compiled without.)
 
-``visforce sweep planar --runs 10000`` in 60 s on 2 cores asks ~12 ms of CPU a run: the Python
-parts are now ~2 ms of it, so the compiled loop (~11-18 ms, the plant's RK4 and KKT solves
-about half) decides it.
+``visforce sweep planar --runs 10000`` in 60 s on 2 cores asks ~12 ms of CPU a run: the compiled
+loop (~7 ms: the plant's RK4 and KKT solves ~3.3 ms, the law ~2.5 ms) and the Python parts (~2 ms)
+take ~9 ms; the whole sweep took 50 s (README).
 """
 
 from __future__ import annotations
