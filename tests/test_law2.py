@@ -91,9 +91,11 @@ def test_scalar_law_equals_general_law_at_random_states(variant):
     assert (moved > 0) == (m.adapt != 0)  # the updates ran (or, frozen, did not)
 
 
-def test_singular_image_jacobian_is_refused_by_both():
+@pytest.mark.parametrize("zero", ["th0_ki", "th0_f"])
+def test_singular_jacobians_are_refused_by_both(zero):
+    """J_hat = 0 (the Gram matrix is singular) or J_m_hat = 0 (so is J_m_hat J_hat^+)."""
     m = _model("paper")
-    m = m._replace(th0_ki=np.zeros(4))  # J_hat = 0
+    m = m._replace(**{zero: np.zeros(getattr(m, zero).size)})
     a, b = new_data(m), new_data(m)
     z = np.zeros(2)
     code, tau = _pair(m, a, b, (np.array([0.2, 1.0]), z, z, z, 10.0, z, z, z, 15.0))

@@ -141,12 +141,12 @@ def law_step2(model, d, q, qd, x, xdot, lam, x_d, xd_d, xdd_d, lam_d, tau):
     P10 = m10 * p00 + m11 * p10
     P11 = m10 * p01 + m11 * p11
     pdet = P00 * P11 - P01 * P10
-    if not (pdet != 0.0 and math.isfinite(pdet)):
-        tau[0] = tau[1] = np.nan
-        return SINGULAR
     j00, j01, j10, j11 = P11 / pdet, -P01 / pdet, -P10 / pdet, P00 / pdet
     JI = d.JI
     JI[0, 0], JI[0, 1], JI[1, 0], JI[1, 1] = j00, j01, j10, j11
+    if not (pdet != 0.0 and math.isfinite(pdet)):
+        tau[0] = tau[1] = np.nan
+        return SINGULAR
     # ---- 2. errors
     dx0, dx1 = x[0] - x_d[0], x[1] - x_d[1]
     dd0, dd1 = xdot[0] - xd_d[0], xdot[1] - xd_d[1]
