@@ -156,7 +156,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         out = od.path
         bar = cs.Progress(f"{scenario.name}", enabled=not args.quiet)
         phase = cs.Phase(scenario.name, enabled=not args.quiet, delay=2.5)  # after the bar
-        phase.quiet = lambda: phase.text == "simulating" and bar.shown  # the bar speaks
+        # before the bar's first report: the first run after an install compiles the kernels
+        simulating = "simulating (the first run after an install compiles the kernels: ~1 min)"
+        phase.quiet = lambda: phase.text == simulating and bar.shown  # the bar speaks
 
         def progress(t: float, duration: float) -> None:
             bar(t, duration)
@@ -165,7 +167,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         t0 = time.perf_counter()
         with phase:  # until the log is written; the figures have their own progress
-            phase.set("simulating")
+            phase.set(simulating)
             try:
                 log, summary = run(scenario, progress=progress)
             except KeyboardInterrupt:  # escaped the engine: no log to keep, but say so

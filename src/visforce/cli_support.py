@@ -213,7 +213,12 @@ class FileProgress(_Ticker):
 
 
 class Progress:
-    """A one-line progress indicator on stderr for runs that take more than ~2 s."""
+    """A one-line progress indicator on stderr for runs that take more than ~2 s.
+
+    The ETA is the rate since the first report times the simulated time left, so the time
+    before it (the first run's compilation of the kernels, ~1 min once) does not inflate it;
+    until a second report it is ``?``.
+    """
 
     def __init__(self, label: str, enabled: bool = True) -> None:
         self.label = label
@@ -222,11 +227,22 @@ class Progress:
         self.shown = False
         self.last = 0.0
         self.tty = sys.stderr.isatty()
+        self.first: tuple[float, float] | None = None  # (wall s, simulated s) of the first report
+
+    def eta(self, now: float, t: float, duration: float) -> float | None:
+        """Seconds left at the rate since the first report, or None before a second one."""
+        if self.first is None:
+            self.first = (now, t)
+        w0, t0 = self.first
+        if t <= t0:
+            return None
+        return (now - w0) / (t - t0) * max(0.0, duration - t)
 
     def __call__(self, t: float, duration: float) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
+        eta = self.eta(now, t, duration)
         elapsed = now - self.start
         if elapsed < 2.0 and t < duration:
             return
@@ -237,10 +253,9 @@ class Progress:
             return
         self.last = now
         frac = min(1.0, t / duration) if duration > 0 else 1.0
-        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
         msg = f"\r{self.label} [{bar}] {100 * frac:5.1f}%  t = {t:6.2f} / {duration:.2f} s"
-        msg += f"  elapsed {elapsed:5.1f} s  eta {eta:4.1f} s"
+        msg += f"  elapsed {elapsed:5.1f} s  eta " + ("?" if eta is None else f"{eta:4.1f} s")
         sys.stderr.write(msg if self.tty else msg[1:] + "\n")
         sys.stderr.flush()
         self.shown = True
