@@ -147,3 +147,21 @@ def test_three_links_take_the_general_law():
 def test_region_marker_takes_the_general_law():
     m = _model("paper")
     assert not law2.applies(m._replace(reg_k=np.array([1e-3])))
+
+
+def test_python_path_equals_compiled():
+    """NUMBA_DISABLE_JIT's readable path of the scalar form: the same numbers (to the last bits
+    of the trigonometric functions, which Python and LLVM take from different libraries)."""
+    m = _model("paper")
+    a, b = new_data(m), new_data(m)
+    rng = np.random.default_rng(11)
+    py = getattr(law2.law_step2, "py_func", law2.law_step2)
+    for _ in range(20):
+        q = np.array([rng.uniform(-1.0, 1.0), rng.uniform(0.4, 1.4)])
+        args = (q, rng.normal(0, 0.5, 2), rng.normal(500, 50, 2), rng.normal(0, 20, 2),
+                15.0 + rng.normal(), rng.normal(500, 50, 2), rng.normal(0, 20, 2),
+                rng.normal(0, 5, 2), 15.0 + rng.normal())  # fmt: skip
+        ta, tb = np.empty(2), np.empty(2)
+        assert law2.law_step2(m, a, *args, ta) == py(m, b, *args, tb) == OK
+        np.testing.assert_allclose(ta, tb, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.th_d, b.th_d, rtol=1e-12, atol=1e-15)
