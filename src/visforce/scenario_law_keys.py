@@ -96,6 +96,14 @@ LAW_KEYS: dict[str, Field] = {
         "lambda < 0 (the surface pulls) for surface_pulls_time", "stop"
     ),
     "monitors.surface_pulls_time": _nonneg("s", "cumulative time with lambda < 0", 0.02),
+    "monitors.contact_bounces": _mode(
+        "one-sided MuJoCo plant: lambda <= contact_lambda_min (the tip off the surface) for "
+        "contact_bounces_time in total, however short each stretch",
+        "warn",
+    ),
+    "monitors.contact_bounces_time": _nonneg(
+        "s", "cumulative time with the tip off the one-sided surface", 0.02
+    ),
     "monitors.singular": _mode("a singular value of J_hat or J_m_hat below its minimum", "stop"),
     "monitors.singular_image_min": _nonneg("px/rad", "min singular value of J_hat", 1.0),
     "monitors.singular_task_min": _nonneg("m/rad", "min singular value of J_m_hat", 0.001),

@@ -145,7 +145,7 @@ def consecutive_trip(mask: Array, need: int) -> int | None:
 
 # ------------------------------------------------------------------ the monitors' one pass
 #: indices of :func:`first_trips`'s answer
-DIVERGED, LOST, PULLS, OUTSIDE, ROTATED = range(5)
+DIVERGED, LOST, PULLS, OUTSIDE, ROTATED, BOUNCES = range(6)
 
 
 @jit_inline
@@ -164,26 +164,32 @@ def _beyond(a, k, lim):
 
 @jit
 def _first_trips(N, on, qd, tau, qd_lim, tau_lim, lam, lam_lim, inclusive, need_lost, need_pull,
-                 x, W, H, a, big_lim, out):  # fmt: skip
+                 x, W, H, a, big_lim, need_bounce, out):  # fmt: skip
     """One pass of :func:`first_trips` over the N samples, the tests with ``on[i]`` only (out
-    (5,) int64; returns max |da|, 0 with ``on[4]`` False)."""
-    for i in range(5):
+    (6,) int64; returns max |da|, 0 with ``on[4]`` False)."""
+    for i in range(6):
         out[i] = -1
     run = 0
     count = 0
+    lost = 0
     jump = 0.0
     for k in range(N):
         if on[0] and out[0] < 0 and (_beyond(qd, k, qd_lim) or _beyond(tau, k, tau_lim)):
             out[0] = k
-        if on[1] or on[2]:
+        if on[1] or on[2] or on[5]:
             v = lam[k]
-            run = run + 1 if ((v <= lam_lim) if inclusive else (v < lam_lim)) else 0
+            off = (v <= lam_lim) if inclusive else (v < lam_lim)
+            run = run + 1 if off else 0
             if on[1] and out[1] < 0 and run >= need_lost:
                 out[1] = k
             if v < 0.0:
                 count += 1
             if on[2] and out[2] < 0 and count >= need_pull:
                 out[2] = k
+            if off:
+                lost += 1
+            if on[5] and out[5] < 0 and lost >= need_bounce:
+                out[5] = k
         if on[3] and out[3] < 0 and (x[k, 0] < 0.0 or x[k, 0] > W or x[k, 1] < 0.0 or x[k, 1] > H):
             out[3] = k
         if on[4]:
@@ -199,7 +205,8 @@ def _first_trips(N, on, qd, tau, qd_lim, tau_lim, lam, lam_lim, inclusive, need_
 def first_trips(N: int, qd: Array | None, tau: Array | None, qd_lim: float, tau_lim: float,
                 lam: Array | None, lam_lim: float, inclusive: bool, need_lost: int | None,
                 need_pull: int | None, x: Array | None, size: tuple[float, float],
-                a: Array | None, big_lim: float) -> tuple[list[int | None], float]:  # fmt: skip
+                a: Array | None, big_lim: float,
+                need_bounce: int | None = None) -> tuple[list[int | None], float]:  # fmt: skip
     """The first sample of each elementwise test of :mod:`visforce.analysis.monitors`, in one
     compiled pass over N samples (no temporaries), exactly as the NumPy expressions decide them.
     A test whose input is None (or ``need_*`` None) is off: its answer is None.
@@ -210,14 +217,16 @@ def first_trips(N: int, qd: Array | None, tau: Array | None, qd_lim: float, tau_
     lam : (N,) N; lam_lim : N, ``lam <= lam_lim`` (``inclusive``) or ``lam < lam_lim`` is lost
     need_lost : samples lost in a row (``contact_lost``, as :func:`consecutive_trip`);
     need_pull : samples with ``lam < 0`` in total (``surface_pulls``, :func:`cumulative_trip`)
+    need_bounce : samples lost (the test of ``need_lost``) in total (``contact_bounces``)
     x : (N, 2) px; size : (W, H) px, the image (``feature_lost``: outside ``[0, W] x [0, H]``)
     a : (N,) rad, the angle of R; big_lim : rad (``|a| > big_lim``)
 
     Returns
     -------
-    first : list of 5 int or None
+    first : list of 6 int or None
         The first tripping sample of, by index, :data:`DIVERGED`, :data:`LOST`, :data:`PULLS`,
-        :data:`OUTSIDE`, :data:`ROTATED` (``|a| > big_lim``); None when it never trips. NaN
+        :data:`OUTSIDE`, :data:`ROTATED` (``|a| > big_lim``), :data:`BOUNCES`; None when it
+        never trips. NaN
         trips nothing (no comparison with it is true), as in NumPy.
     jump : float, rad
         ``max |a[k] - a[k - 1]|`` (``np.diff``'s differences); NaN when one is NaN, 0 for N < 2.
@@ -228,10 +237,11 @@ def first_trips(N: int, qd: Array | None, tau: Array | None, qd_lim: float, tau_
 
     has_lam = lam is not None
     on = np.array([qd is not None and tau is not None, has_lam and need_lost is not None,
-                   has_lam and need_pull is not None, x is not None, a is not None])  # fmt: skip
-    out = np.empty(5, dtype=np.int64)
+                   has_lam and need_pull is not None, x is not None, a is not None,
+                   has_lam and need_bounce is not None])  # fmt: skip
+    out = np.empty(6, dtype=np.int64)
     jump = _first_trips(int(N), on, arr(qd, 2), arr(tau, 2), float(qd_lim), float(tau_lim),
                         arr(lam, 1), float(lam_lim), bool(inclusive), max(1, int(need_lost or 0)),
                         int(need_pull or 0), arr(x, 2), float(size[0]), float(size[1]),
-                        arr(a, 1), float(big_lim), out)  # fmt: skip
+                        arr(a, 1), float(big_lim), int(need_bounce or 0), out)  # fmt: skip
     return [int(k) if k >= 0 else None for k in out], float(jump)

@@ -16,6 +16,13 @@ Each monitor is ``"stop"``, ``"warn"`` or ``"off"`` (keys ``monitors.*``):
   same sample and is reported as ``contact_lost`` (it takes precedence at a tie), a pull spread
   over several stretches trips ``surface_pulls`` first. ``contact_lost`` with a positive
   ``contact_lambda_min`` is a "contact too light" check that ``surface_pulls`` does not cover;
+- ``contact_bounces``: on the one-sided MuJoCo plant only, lambda <= ``contact_lambda_min``
+  (the tip off the surface) on ``contact_bounces_time`` of the run IN TOTAL: the
+  ``surface_pulls`` of a one-sided contact. A tip that keeps bouncing off (with Coulomb friction
+  a sliding sphere can leave the surface on a quarter of the samples, each time for a few ms)
+  never trips ``contact_lost``, which needs ``contact_lost_time`` in a row, yet the force the law
+  tracks is gone each time. A loss that is one unbroken stretch trips both at the same sample with
+  the defaults and is reported as ``contact_lost``. ``"warn"`` by default;
 - ``singular``: the smallest singular value of J_hat (px/rad) or of J_m_hat (m/rad) below its
   threshold (the inverses of (19) and (23) blow up);
 - ``feature_lost``: the true image leaves ``camera.image_size`` (behind the camera stops the loop);
@@ -40,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visforce.analysis.convergence import (
+    BOUNCES,
     DIVERGED,
     LOST,
     OUTSIDE,
@@ -195,8 +203,8 @@ def contact_lost_mask(lam: Array, setup: Setup) -> Array:
 
 
 # at a tie (two "stop" monitors tripping at one sample) the earlier name here is reported: the
-# alphabetical order the ties always had, with surface_pulls last (a sustained pull is
-# contact_lost, a diverging run that also pulls is diverged)
+# alphabetical order the ties always had, with surface_pulls and contact_bounces last (a
+# sustained pull or loss is contact_lost, a diverging run that also pulls is diverged)
 PRECEDENCE = (
     "contact_lost",
     "diverged",
@@ -204,6 +212,7 @@ PRECEDENCE = (
     "rotation_singular",
     "singular",
     "surface_pulls",
+    "contact_bounces",
 )
 
 
@@ -237,6 +246,8 @@ def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
         _samples(m["surface_pulls_time"], setup.dt) if on["surface_pulls"] else None,
         col("x", "feature_lost"), (W, H), col("R_angle", "rotation_singular"),
         math.radians(m["rotation_max_deg"]),
+        _samples(m["contact_bounces_time"], setup.dt)
+        if on["contact_bounces"] and one_sided(setup) else None,
     )  # fmt: skip
     k = first[DIVERGED]
     if k is not None:
@@ -267,6 +278,16 @@ def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
             f"lambda < 0 on {need * setup.dt:.3g} s in total, in {st['stretches']} "
             f"stretch(es) (lambda = {lam[k]:.4g} N, min {float(np.min(lam[: k + 1])):.4g} N): "
             "the two-sided surface pulls, a real one would let go",
+        )
+    k = first[BOUNCES]
+    if k is not None:
+        need = _samples(m["contact_bounces_time"], setup.dt)
+        off = contact_lost_mask(lam[: k + 1], setup)
+        starts = int(np.count_nonzero(off[1:] & ~off[:-1])) + int(off[0])
+        out["contact_bounces"] = (
+            k,
+            f"lambda <= {m['contact_lambda_min']:g} N on {need * setup.dt:.3g} s in total, in "
+            f"{starts} stretch(es) since t = 0: the tip keeps leaving the one-sided surface",
         )
     if m["singular"] != "off":
         found = _singular(log, setup, m)

@@ -13,13 +13,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from visforce.analysis.convergence import consecutive_trip
+from visforce.analysis.convergence import consecutive_trip, cumulative_trip
 from visforce.analysis.metrics import CONTACT_METRICS, LAMBDA_WINDOW_START, STICK_SPEED
 
 Array = NDArray[np.float64]
 
 #: lambda at or below 0 N (one-sided plant) or below 0 N (rigid) this long in a row: contact lost
 CONTACT_LOST_TIME = 0.02  # s, the planar monitor's default
+CONTACT_BOUNCES_TIME = 0.02  # s in total, the planar contact_bounces monitor's default
 
 
 def one_sided(world: Any) -> bool:
@@ -104,3 +105,23 @@ def contact_lost_warning(data: dict, world: Any) -> dict[str, Any] | None:
         "< 0 N: the surface would have to pull")  # fmt: skip
     return {"monitor": "contact_lost", "t": float(t[k]),
             "message": f"lambda {what} for {need * world.dt:.3g} s in a row"}  # fmt: skip
+
+
+def contact_bounces_warning(data: dict, world: Any) -> dict[str, Any] | None:
+    """The summary's ``contact_bounces`` warning, on the one-sided MuJoCo plant only:
+    :func:`lost_mask` after 0.1 s on :data:`CONTACT_BOUNCES_TIME` in total, however short each
+    stretch (the planar ``contact_bounces`` monitor's test; ``{"monitor", "t", "message"}``), or
+    None. A tip that keeps bouncing off never trips ``contact_lost``, which needs a stretch."""
+    if not one_sided(world):
+        return None
+    t = np.asarray(data["t"], dtype=float)
+    lost = lost_mask(np.asarray(data["lam"], dtype=float), world) & (t >= LAMBDA_WINDOW_START)
+    need = max(1, int(round(CONTACT_BOUNCES_TIME / world.dt)))
+    k = cumulative_trip(lost, need)
+    if k is None:
+        return None
+    off = lost[: k + 1]
+    starts = int(np.count_nonzero(off[1:] & ~off[:-1])) + int(off[0])
+    msg = (f"lambda <= 0 N on {need * world.dt:.3g} s in total after 0.1 s, in {starts} "
+           "stretch(es): the tip keeps leaving the one-sided surface")  # fmt: skip
+    return {"monitor": "contact_bounces", "t": float(t[k]), "message": msg}

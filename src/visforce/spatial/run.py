@@ -29,7 +29,11 @@ from numpy.typing import NDArray
 
 from visforce.camera import FeatureBehindCamera
 from visforce.runlog import RunLog
-from visforce.spatial.contact import contact_lost_warning, contact_metrics
+from visforce.spatial.contact import (
+    contact_bounces_warning,
+    contact_lost_warning,
+    contact_metrics,
+)
 from visforce.spatial.logcols import check_log_memory, log_columns, row_floats
 from visforce.spatial.variants import build_controller
 
@@ -285,7 +289,7 @@ def summarize_spatial(log: RunLog, world: Any, setup: Any) -> dict[str, Any]:
     ``R_angle_max_deg``, ``torque_max_Nm``, ``constraint_violation_max_m``, the contact figures
     of :func:`visforce.spatial.contact.contact_metrics` (penetration, slip, lost contact),
     ``status``, ``warnings`` (``{"monitor", "t", "message"}`` each, as the planar summary's;
-    ``rotation_singular``, ``surface_pulls``, ``contact_lost``).
+    ``rotation_singular``, ``surface_pulls``, ``contact_lost``, ``contact_bounces``).
     """
     from visforce.analysis.metrics import lyapunov_check  # noqa: PLC0415
 
@@ -336,9 +340,9 @@ def summarize_spatial(log: RunLog, world: Any, setup: Any) -> dict[str, Any]:
                 "surface pulls",
             }
         )
-    lost = contact_lost_warning(d, world)
-    if lost is not None:
-        warnings.append(lost)
+    for found in (contact_lost_warning(d, world), contact_bounces_warning(d, world)):
+        if found is not None:
+            warnings.append(found)
     if setup.warning:
         warnings.append({"monitor": "features", "t": 0.0, "message": setup.warning})
     return {
