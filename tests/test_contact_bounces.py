@@ -5,6 +5,7 @@ inert on the rigid plant; the spatial summary's warning of the same test."""
 from __future__ import annotations
 
 import types
+from itertools import groupby
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from visforce.analysis import monitors
+from visforce.analysis.convergence import stretch_lengths
 from visforce.experiment import build, run
 from visforce.runlog import RunLog
 from visforce.scenario import load_scenario
@@ -112,3 +114,10 @@ def test_the_spatial_warning_is_the_same_test():
     assert w is not None and w["t"] == pytest.approx(0.191) and "10 stretch(es)" in w["message"]
     rigid = types.SimpleNamespace(values={"plant": {"kind": "rigid"}}, dt=1e-3)
     assert contact_bounces_warning({"t": t, "lam": lam}, rigid) is None
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.booleans(), max_size=40))
+def test_stretch_lengths_are_the_runs_of_true(mask):
+    want = [len(list(g)) for v, g in groupby(mask) if v]
+    assert stretch_lengths(np.array(mask, dtype=bool)).tolist() == want

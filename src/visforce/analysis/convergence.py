@@ -90,6 +90,13 @@ def settling(t: Array, e: Array, band: float) -> dict[str, float | None]:
     }
 
 
+def stretch_lengths(mask: Array) -> NDArray[np.int64]:
+    """The lengths (samples) of the unbroken runs of True in the 1-D ``mask``, in order."""
+    padded = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]]).astype(np.int8)
+    edges = np.diff(padded)
+    return np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+
+
 def negative_stretches(lam: Array, dt: float) -> dict[str, float | None]:
     """How much of a run the surface pulls: samples with the true ``lambda < 0``.
 
@@ -111,11 +118,7 @@ def negative_stretches(lam: Array, dt: float) -> dict[str, float | None]:
         neg = lam < 0.0
     if not neg.any():
         return {"fraction": 0.0, "longest": 0.0, "stretches": 0}
-    padded = np.concatenate([[False], neg, [False]]).astype(np.int8)
-    edges = np.diff(padded)
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1)
-    lengths = ends - starts
+    lengths = stretch_lengths(neg)
     return {
         "fraction": float(np.count_nonzero(neg)) / lam.size,
         "longest": float(np.max(lengths)) * dt,
@@ -226,8 +229,7 @@ def first_trips(N: int, qd: Array | None, tau: Array | None, qd_lim: float, tau_
     first : list of 6 int or None
         The first tripping sample of, by index, :data:`DIVERGED`, :data:`LOST`, :data:`PULLS`,
         :data:`OUTSIDE`, :data:`ROTATED` (``|a| > big_lim``), :data:`BOUNCES`; None when it
-        never trips. NaN
-        trips nothing (no comparison with it is true), as in NumPy.
+        never trips. NaN trips nothing (no comparison with it is true), as in NumPy.
     jump : float, rad
         ``max |a[k] - a[k - 1]|`` (``np.diff``'s differences); NaN when one is NaN, 0 for N < 2.
     """

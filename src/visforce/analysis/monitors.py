@@ -55,6 +55,7 @@ from visforce.analysis.convergence import (
     ROTATED,
     first_trips,
     negative_stretches,
+    stretch_lengths,
 )
 from visforce.core.jit import jit
 from visforce.core.planar import angles, image_jac, image_jac_c
@@ -282,8 +283,7 @@ def _trips(log: RunLog, setup: Setup) -> dict[str, tuple[int, str]]:
     k = first[BOUNCES]
     if k is not None:
         need = _samples(m["contact_bounces_time"], setup.dt)
-        off = contact_lost_mask(lam[: k + 1], setup)
-        starts = int(np.count_nonzero(off[1:] & ~off[:-1])) + int(off[0])
+        starts = stretch_lengths(contact_lost_mask(lam[: k + 1], setup)).size
         out["contact_bounces"] = (
             k,
             f"lambda <= {m['contact_lambda_min']:g} N on {need * setup.dt:.3g} s in total, in "

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from visforce.analysis.convergence import consecutive_trip, cumulative_trip
+from visforce.analysis.convergence import consecutive_trip, cumulative_trip, stretch_lengths
 from visforce.analysis.metrics import CONTACT_METRICS, LAMBDA_WINDOW_START, STICK_SPEED
 
 Array = NDArray[np.float64]
@@ -120,8 +120,7 @@ def contact_bounces_warning(data: dict, world: Any) -> dict[str, Any] | None:
     k = cumulative_trip(lost, need)
     if k is None:
         return None
-    off = lost[: k + 1]
-    starts = int(np.count_nonzero(off[1:] & ~off[:-1])) + int(off[0])
+    starts = stretch_lengths(lost[: k + 1]).size
     msg = (f"lambda <= 0 N on {need * world.dt:.3g} s in total after 0.1 s, in {starts} "
            "stretch(es): the tip keeps leaving the one-sided surface")  # fmt: skip
     return {"monitor": "contact_bounces", "t": float(t[k]), "message": msg}
