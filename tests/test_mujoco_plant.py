@@ -244,6 +244,15 @@ def test_malformed_options_raise(kwargs, word):
         planar_mjcf(PAPER, PLANE, **kwargs)
 
 
+def test_a_misspelt_option_is_refused_by_name():
+    """The contact options have one home (contact_options): a typo is not silently dropped."""
+    with pytest.raises(TypeError, match="tip_radus"):
+        MujocoPlant(PAPER, PLANE, tip_radus=0.01)
+    with pytest.raises(TypeError, match="solrf"):
+        planar_mjcf(PAPER, PLANE, solrf=(0.002, 1.0))
+    assert MujocoPlant(PAPER, PLANE, tip_radius=0.007, integrator="Euler").tip_radius == 0.007
+
+
 def test_malformed_inputs_raise():
     plant = MujocoPlant(PAPER, PLANE)
     with pytest.raises(ValueError, match="q must have 2 finite"):

@@ -7,6 +7,7 @@ Split from that module by concept: the model's description here, its simulation 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,8 +23,47 @@ SINE_CHORD = 6.0e-3
 _BOX_HALF = (2.0e-3, 0.05)
 
 
-def _check_contact(tip_radius, solref, solimp, friction, timestep) -> tuple:
-    """Validate the contact options; ValueError naming the argument."""
+#: MuJoCo's integrators a model may name
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+
+
+class Contact(NamedTuple):
+    """The tool tip's contact options, validated: what :func:`contact_options` returns.
+
+    tip_radius : float, m
+        Radius of the tool-tip sphere (centre = the kinematic tool point).
+    solref : (timeconst s, dampratio)
+        MuJoCo's contact reference (standard form only: timeconst > 0, >= 2 timestep).
+    solimp : (d0, dwidth, width m, mid, power)
+        MuJoCo's contact impedance.
+    friction : float
+        Coulomb coefficient (>= 0); 0 gives a frictionless contact (condim 1), else condim 3.
+    timestep : float, s
+    integrator : one of :data:`INTEGRATORS`
+    """
+
+    tip_radius: float
+    solref: tuple[float, float]
+    solimp: tuple[float, float, float, float, float]
+    friction: float
+    timestep: float
+    integrator: str
+
+
+def contact_options(
+    *,
+    tip_radius: float = 0.005,
+    solref: tuple[float, float] = (0.002, 1.0),
+    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2),
+    friction: float = 0.0,
+    timestep: float = 5e-4,
+    integrator: str = "RK4",
+) -> Contact:
+    """The one home of the contact options' defaults and checks: the keyword arguments that
+    :func:`planar_mjcf`, :class:`~visforce.mujoco_plant.MujocoPlant`,
+    :func:`~visforce.spatial.mujoco_mjcf.spatial_mjcf` and
+    :class:`~visforce.spatial.mujoco_plant.SpatialMujocoPlant` take (fields as :class:`Contact`).
+    ValueError names a bad argument; an unknown one is a TypeError."""
     if not (math.isfinite(tip_radius) and tip_radius > 0):
         raise ValueError(f"tip_radius must be a positive length (m), got {tip_radius!r}")
     if not (math.isfinite(timestep) and timestep > 0):
@@ -48,7 +88,10 @@ def _check_contact(tip_radius, solref, solimp, friction, timestep) -> tuple:
     friction = float(friction)
     if not (math.isfinite(friction) and friction >= 0):
         raise ValueError(f"friction must be a finite coefficient >= 0, got {friction!r}")
-    return float(tip_radius), solref, solimp, friction, float(timestep)
+
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    return Contact(float(tip_radius), solref, solimp, friction, float(timestep), integrator)
 
 
 def _check_marker(marker_rgb, marker_radius, cameras_xml) -> tuple | None:
@@ -92,15 +135,10 @@ def planar_mjcf(
     arm: PlanarArm,
     surface: Surface,
     *,
-    tip_radius: float = 0.005,
-    solref: tuple[float, float] = (0.002, 1.0),
-    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2),
-    friction: float = 0.0,
-    timestep: float = 5e-4,
-    integrator: str = "RK4",
     marker_rgb: tuple[float, float, float] | None = None,
     marker_radius: float = 0.004,
     cameras_xml: str = "",
+    **contact,
 ) -> str:
     """MJCF (MuJoCo XML) of the planar arm and its contact surface.
 
@@ -109,16 +147,10 @@ def planar_mjcf(
     arm : PlanarArm
         Its joint friction B must be diagonal (it becomes the hinges' damping).
     surface : PlaneSurface or SineSurface
-    tip_radius : float, m
-        Radius of the tool-tip sphere (centre = the kinematic tool point h(q)).
-    solref : (timeconst s, dampratio)
-        MuJoCo's contact reference (standard form only: timeconst > 0, >= 2 timestep).
-    solimp : (d0, dwidth, width m, mid, power)
-        MuJoCo's contact impedance.
-    friction : float
-        Coulomb coefficient (>= 0); 0 gives a frictionless contact (condim 1), else condim 3.
-    timestep : float, s
-    integrator : {"RK4", "Euler", "implicit", "implicitfast"}
+    **contact
+        ``tip_radius`` (m), ``solref``, ``solimp``, ``friction``, ``timestep`` (s),
+        ``integrator``: :func:`contact_options` (defaults, units and checks there; the tip
+        sphere is centred at the kinematic tool point h(q)).
     marker_rgb : (3,) RGB in [0, 1], optional
         When given: an emissive marker sphere (``name="marker"``, ``emission="1"``, no collision)
         of radius ``marker_radius`` (m) centred at the tip site (in the robot plane), the
@@ -135,11 +167,7 @@ def planar_mjcf(
     str
         The XML; ``mujoco.MjModel.from_xml_string`` compiles it.
     """
-    tip_radius, solref, solimp, friction, timestep = _check_contact(
-        tip_radius, solref, solimp, friction, timestep
-    )
-    if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
-        raise ValueError(f"integrator must be RK4, Euler, implicit or implicitfast: {integrator}")
+    tip_radius, solref, solimp, friction, timestep, integrator = contact_options(**contact)
     marker = _check_marker(marker_rgb, marker_radius, cameras_xml)
     B = arm.joint_friction_matrix
     if np.any(np.abs(B - np.diag(np.diag(B))) > 0):

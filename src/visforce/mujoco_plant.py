@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from visforce.mujoco_contact import MujocoContact
 from visforce.mujoco_mjcf import (  # noqa: F401 (planar_mjcf, SINE_CHORD: re-exported)
     SINE_CHORD,
-    _check_contact,
+    contact_options,
     planar_mjcf,
 )
 from visforce.robot import PlanarArm
@@ -70,8 +70,9 @@ class MujocoPlant(MujocoContact):
     ----------
     arm : PlanarArm
     surface : PlaneSurface or SineSurface
-    tip_radius, solref, solimp, friction, timestep, integrator
-        As :func:`planar_mjcf` (units there).
+    **contact
+        ``tip_radius``, ``solref``, ``solimp``, ``friction``, ``timestep``, ``integrator``:
+        :func:`~visforce.mujoco_mjcf.contact_options` (defaults, units and checks there).
     marker_rgb, marker_radius, cameras_xml
         As :func:`planar_mjcf`: a rendered marker at the tip and cameras (none by default;
         :class:`visforce.rendered_sensors.RenderedSensors` needs both).
@@ -82,30 +83,20 @@ class MujocoPlant(MujocoContact):
         arm: PlanarArm,
         surface: Surface,
         *,
-        tip_radius: float = 0.005,
-        solref: tuple[float, float] = (0.002, 1.0),
-        solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2),
-        friction: float = 0.0,
-        timestep: float = 5e-4,
-        integrator: str = "RK4",
         marker_rgb: tuple[float, float, float] | None = None,
         marker_radius: float = 0.004,
         cameras_xml: str = "",
+        **contact,
     ) -> None:
         self.arm = arm
         self.surface = surface
-        opts = dict(tip_radius=tip_radius, solref=solref, solimp=solimp, friction=friction)
-        vis = dict(marker_rgb=marker_rgb, marker_radius=marker_radius, cameras_xml=cameras_xml)
-        self.xml = planar_mjcf(
-            arm, surface, timestep=timestep, integrator=integrator, **opts, **vis
-        )
+        opts = contact_options(**contact)
+        self.xml = planar_mjcf(arm, surface, marker_rgb=marker_rgb, marker_radius=marker_radius,
+                               cameras_xml=cameras_xml, **opts._asdict())  # fmt: skip
         self.marker_rgb = None if marker_rgb is None else tuple(float(c) for c in marker_rgb)
         self.marker_radius = float(marker_radius)
-        self.tip_radius, self.solref, self.solimp, self.friction, timestep = _check_contact(
-            tip_radius, solref, solimp, friction, timestep
-        )
-        self.integrator = integrator
-        super().__init__(self.xml, arm.n, timestep)
+        self.tip_radius, self.solref, self.solimp, self.friction, _, self.integrator = opts
+        super().__init__(self.xml, arm.n, opts.timestep)
 
     # ------------------------------------------------------------------ stateful API
     def advance(self, tau: ArrayLike, dt: float, substeps: int | None = None) -> None:

@@ -341,9 +341,10 @@ def check_mujoco_keys(v: Mapping[str, Any]) -> None:
             f"{p['timestep']:g} s must divide the control period 1 / sim.control_rate = "
             f"{dt:g} s into whole steps (it gives {steps:.6g})",
         )
-    from visforce.mujoco_mjcf import _check_contact  # noqa: PLC0415 (the plants' own rule)
+    from visforce.mujoco_mjcf import contact_options  # noqa: PLC0415 (the plants' own rule)
 
     try:
-        _check_contact(p["tip_radius"], p["solref"], p["solimp"], p["friction"], p["timestep"])
+        contact_options(tip_radius=p["tip_radius"], solref=p["solref"], solimp=p["solimp"],
+                        friction=p["friction"], timestep=p["timestep"])  # fmt: skip
     except ValueError as exc:  # the message starts with the argument's name
         raise ScenarioError(f"plant.{str(exc).split()[0]}", str(exc)) from None

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from visforce.mujoco_mjcf import _check_contact
+from visforce.mujoco_mjcf import contact_options
 from visforce.spatial.arm import SpatialArm
 from visforce.spatial.surfaces import Plane3, Sphere
 
@@ -39,7 +39,6 @@ Array = NDArray[np.float64]
 #: the markers' colours, one per marker (emission 1 renders them pure on black)
 MARKER_COLORS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0),
                  (1.0, 0.0, 1.0), (0.0, 1.0, 1.0))  # fmt: skip
-INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 #: marker radius of the video scene, m: wider than the 6 mm tool shaft that passes through them
 VIDEO_MARKER_RADIUS = 0.009
 
@@ -110,16 +109,11 @@ def spatial_mjcf(
     surface,
     *,
     markers: ArrayLike | None = None,
-    tip_radius: float = 0.005,
-    solref: tuple[float, float] = (0.002, 1.0),
-    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2),
-    friction: float = 0.0,
-    timestep: float = 5e-4,
-    integrator: str = "RK4",
     marker_colors: ArrayLike | None = None,
     marker_radius: float = 0.004,
     cameras_xml: str = "",
     visible: bool = False,
+    **contact,
 ) -> str:
     """MJCF of the arm (the truth, with its grasped tool) and its contact surface.
 
@@ -131,13 +125,10 @@ def spatial_mjcf(
     markers : (P, 3) m, optional
         Flange-frame offsets of the markers, row 0 the tool point (default: the tool point
         alone); sites ``marker0`` .. ``marker<P-1>``.
-    tip_radius : float, m
-        Radius of the tool-tip sphere (centre = the tool point).
-    solref : (timeconst s, dampratio);  solimp : (d0, dwidth, width m, mid, power)
-        MuJoCo's contact reference and impedance (as :func:`visforce.mujoco_mjcf.planar_mjcf`).
-    friction : float
-        Coulomb coefficient >= 0; 0: frictionless (condim 1), else condim 3.
-    timestep : float, s;  integrator : {"RK4", "Euler", "implicit", "implicitfast"}
+    **contact
+        ``tip_radius`` (m, the tool-tip sphere, centred at the tool point), ``solref``,
+        ``solimp``, ``friction``, ``timestep`` (s), ``integrator``:
+        :func:`visforce.mujoco_mjcf.contact_options` (defaults, units and checks there).
     marker_colors : (P, 3) RGB in [0, 1], optional
         Emissive marker spheres (``marker<k>`` geoms, radius ``marker_radius`` m, no collision)
         at the markers, the headlight off and the tip and surface geoms in group 3 (hidden by a
@@ -155,11 +146,7 @@ def spatial_mjcf(
         The XML (``mujoco.MjModel.from_xml_string`` compiles it). ValueError names a bad
         argument (a non-diagonal B, a surface kind MuJoCo is not given, a non-revolute joint).
     """
-    tip_radius, solref, solimp, friction, timestep = _check_contact(
-        tip_radius, solref, solimp, friction, timestep
-    )
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    tip_radius, solref, solimp, friction, timestep, integrator = contact_options(**contact)
     if not isinstance(cameras_xml, str) or (
         cameras_xml.strip() and not cameras_xml.strip().startswith("<camera")
     ):

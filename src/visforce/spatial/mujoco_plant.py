@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from visforce.mujoco_contact import MujocoContact
-from visforce.mujoco_mjcf import _check_contact
+from visforce.mujoco_mjcf import contact_options
 from visforce.spatial.arm import SpatialArm
 from visforce.spatial.mujoco_mjcf import spatial_mjcf
 from visforce.spatial.plant import arm_energy
@@ -51,9 +51,11 @@ class SpatialMujocoPlant(MujocoContact):
     surface : Plane3 or Sphere
     markers : (P, 3) m, optional
         Flange-frame marker offsets, row 0 the tool point (sites ``marker<k>``).
-    tip_radius, solref, solimp, friction, timestep, integrator, marker_colors, marker_radius,
-    cameras_xml
-        As :func:`~visforce.spatial.mujoco_mjcf.spatial_mjcf` (units there).
+    marker_colors, marker_radius, cameras_xml
+        As :func:`~visforce.spatial.mujoco_mjcf.spatial_mjcf`.
+    **contact
+        ``tip_radius``, ``solref``, ``solimp``, ``friction``, ``timestep``, ``integrator``:
+        :func:`~visforce.mujoco_mjcf.contact_options` (defaults, units and checks there).
     """
 
     def __init__(
@@ -62,25 +64,18 @@ class SpatialMujocoPlant(MujocoContact):
         surface,
         *,
         markers: ArrayLike | None = None,
-        tip_radius: float = 0.005,
-        solref: tuple[float, float] = (0.002, 1.0),
-        solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2),
-        friction: float = 0.0,
-        timestep: float = 5e-4,
-        integrator: str = "RK4",
         marker_colors: ArrayLike | None = None,
         marker_radius: float = 0.004,
         cameras_xml: str = "",
+        **contact,
     ) -> None:
         self.arm, self.surface = arm, surface
+        opts = contact_options(**contact)
         self.xml = spatial_mjcf(
-            arm, surface, markers=markers, tip_radius=tip_radius, solref=solref,
-            solimp=solimp, friction=friction, timestep=timestep, integrator=integrator,
-            marker_colors=marker_colors, marker_radius=marker_radius, cameras_xml=cameras_xml,
+            arm, surface, markers=markers, marker_colors=marker_colors,
+            marker_radius=marker_radius, cameras_xml=cameras_xml, **opts._asdict(),
         )  # fmt: skip
-        self.tip_radius, self.solref, self.solimp, self.friction, timestep = _check_contact(
-            tip_radius, solref, solimp, friction, timestep
-        )
+        self.tip_radius, self.solref, self.solimp, self.friction, timestep, _ = opts
         self.marker_colors = None if marker_colors is None else np.asarray(marker_colors, float)
         self.marker_radius = float(marker_radius)
         self.contact_friction = np.zeros((3, 3))  # no viscous B_t on MuJoCo's contact
